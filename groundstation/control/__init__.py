@@ -1,0 +1,1 @@
+"""Control core (section II.C and V of the paper): plant models, PD, compensation, follower."""
