@@ -64,7 +64,8 @@ def build(
     """Build dataclass `cls` from the TOML `table` found at `[where]` of file `source`.
 
     Keys absent from `table` keep their value in `base` (or the field default). Nested
-    dataclass fields are built from sub-tables, recursively.
+    dataclass fields are built from sub-tables, recursively, each layered on its current
+    value, so a sub-table that names one key changes only that key.
     """
     if not isinstance(table, Mapping):
         raise ConfigError(f"{source}: [{where}] must be a table, got {_kind(table)}")
@@ -77,7 +78,12 @@ def build(
         )
     values: dict[str, Any] = {}
     for name, field in fields.items():
-        if name in table:
+        current = getattr(base, name) if base is not None else field.default
+        if name in table and dataclasses.is_dataclass(current):
+            # A sub-table overrides only the keys it names; the rest keep their values.
+            values[name] = build(type(current), table[name], source=source,
+                                 where=f"{where}.{name}", base=current)
+        elif name in table:
             values[name] = _convert(hints[name], table[name], source, f"{where}.{name}", name)
         elif base is not None:
             values[name] = getattr(base, name)

@@ -79,3 +79,17 @@ def test_read_toml_errors_name_the_file(tmp_path: Path) -> None:
     binary.write_bytes(b"\xff\xfe\x00")
     with pytest.raises(ConfigError, match=r"bin\.toml: not UTF-8"):
         read_toml(binary)
+
+
+@dataclass(frozen=True)
+class Outer:
+    inner: Inner = Inner(gain=5.0)
+    other: Inner = Inner(gain=6.0)
+
+
+def test_a_sub_table_overrides_only_its_keys_on_the_current_value() -> None:
+    got = build(Outer, {"inner": {}}, source="f.toml", where="t")
+    assert got == Outer()
+    base = Outer(inner=Inner(gain=7.0))
+    assert build(Outer, {"other": {"gain": 1}}, source="f.toml", where="t", base=base) == Outer(
+        inner=Inner(gain=7.0), other=Inner(gain=1.0))

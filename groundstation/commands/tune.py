@@ -1,14 +1,152 @@
-"""Placeholder until the tune command lands."""
+"""`groundstation tune`: margins and step figures of each configured loop on the plant.
+
+For x, y, altitude and yaw: the open-loop phase and gain margins and gain crossover of the
+configured PD on the identified plant of eq. (1), and the rise time, overshoot and settling
+time of the closed loop's step response (groundstation.control.tuning), as a table, as JSON
+(`--json`) and as a Bode and step-response figure (`--png`).
+"""
+
+from __future__ import annotations
 
 import argparse
+import json
+import math
+from pathlib import Path
 
-HELP = "(tune: not yet available)"
+import control
+import numpy as np
+
+from groundstation.config import read_toml
+from groundstation.control.frequency_sweep import exact_delay_loop, sweep_grid
+from groundstation.control.params import ControlParams, control_params_from, plant_params_from
+from groundstation.control.plant import AXES, Axis, PlantParams
+from groundstation.control.sampled_loop import sampled_loop_response, sampled_step
+from groundstation.control.tuning import (
+    LoopFigures,
+    analyse,
+    closed_loop_tf,
+    loop_delay_s,
+    regulated_plant,
+    step_times_s,
+)
+from groundstation.errors import InputError
+
+HELP = "margins, crossover and step response of each control loop on the identified plant"
+
+JSON_KEYS = (
+    "phase_margin_deg",
+    "gain_margin",
+    "gain_margin_db",
+    "crossover_rad_s",
+    "rise_time_s",
+    "overshoot_pct",
+    "settling_time_s",
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    del parser
+    parser.add_argument("--config", type=Path, metavar="FILE",
+                        help="a TOML file whose [control] and [plant] tables override the defaults")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object keyed by axis instead of the table")
+    parser.add_argument("--png", type=Path, metavar="FILE",
+                        help="also draw the Bode plot and step response of every axis to FILE")
 
 
 def run(args: argparse.Namespace) -> int:
-    del args
-    raise SystemExit("tune is not yet available")
+    params, plant_params = _load(args.config)
+    figures = analyse(params, plant_params)
+    if args.png is not None:
+        _draw(args.png, params, plant_params, figures)
+    if args.json:
+        print(json.dumps({axis: _json_object(f) for axis, f in figures.items()}, indent=2))
+    else:
+        print(_table(params, figures))
+    return 0
+
+
+def _load(config: Path | None) -> tuple[ControlParams, PlantParams]:
+    if config is None:
+        return ControlParams(), PlantParams()
+    doc = read_toml(config)
+    return control_params_from(doc, str(config)), plant_params_from(doc, str(config))
+
+
+def _json_object(figures: LoopFigures) -> dict[str, float | None]:
+    """The JSON keys of one axis; an infinite or undefined figure is null."""
+    values = {key: float(getattr(figures, key)) for key in JSON_KEYS}
+    return {key: v if math.isfinite(v) else None for key, v in values.items()}
+
+
+def _table(params: ControlParams, figures: dict[Axis, LoopFigures]) -> str:
+    header = (
+        f"loop {params.loop_rate_hz:g} Hz; dead time = plant delay + T/2 (zero-order hold); "
+        f"Padé order {params.pade_order}\n"
+        f"{'axis':<9}{'PM [deg]':>9}{'GM':>7}{'GM [dB]':>9}{'wc [rad/s]':>12}"
+        f"{'rise [s]':>10}{'overshoot [%]':>15}{'settling [s]':>14}"
+    )
+    rows = [header]
+    for axis, f in figures.items():
+        rows.append(
+            f"{axis:<9}{f.phase_margin_deg:>9.1f}{f.gain_margin:>7.2f}{f.gain_margin_db:>9.1f}"
+            f"{f.crossover_rad_s:>12.2f}{f.rise_time_s:>10.2f}{f.overshoot_pct:>15.1f}"
+            f"{f.settling_time_s:>14.2f}"
+        )
+    return "\n".join(rows)
+
+
+def _draw(
+    file: Path, params: ControlParams, plant_params: PlantParams, figures: dict[Axis, LoopFigures]
+) -> None:
+    """Per axis (one column): |L| and arg L with the exact delay and the sampled loop, and the
+    closed-loop step response of the Padé model and of the discrete loop."""
+    # Imported here: every `groundstation` command imports this module to list it.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(16, 10), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, len(AXES))
+    dt = params.loop_period_s
+    omega = sweep_grid(1e-2, 1e2, 2001)
+    sampled_omega = omega[omega < math.pi / dt]
+    for col, axis in enumerate(AXES):
+        plant, gains, f = regulated_plant(axis, plant_params), params.pd(axis), figures[axis]
+        delay = loop_delay_s(plant, dt)
+        exact = exact_delay_loop(plant, gains, delay, omega)
+        sampled = sampled_loop_response(plant, gains, dt, sampled_omega)
+        mag, phase, step_ax = axes[0][col], axes[1][col], axes[2][col]
+        mag.semilogx(omega, 20 * np.log10(np.abs(exact)), label="continuous, exact delay")
+        mag.semilogx(sampled_omega, 20 * np.log10(np.abs(sampled)), "--", label="sampled loop")
+        mag.axhline(0.0, color="grey", lw=0.8)
+        mag.axvline(f.crossover_rad_s, color="grey", lw=0.8, ls=":")
+        mag.set_title(
+            f"{axis}: PM {f.phase_margin_deg:.1f} deg, GM {f.gain_margin_db:.1f} dB, "
+            f"wc {f.crossover_rad_s:.2f} rad/s", fontsize=9,
+        )
+        phase.semilogx(omega, np.degrees(np.unwrap(np.angle(exact))))
+        phase.semilogx(sampled_omega, np.degrees(np.unwrap(np.angle(sampled))), "--")
+        phase.axhline(-180.0, color="grey", lw=0.8)
+        phase.axvline(f.crossover_rad_s, color="grey", lw=0.8, ls=":")
+        phase.set_ylim(-360, 0)
+        closed = closed_loop_tf(plant, gains, delay, params.pade_order)
+        times = step_times_s(closed)
+        response = control.step_response(closed, times)
+        step_ax.plot(response.time, np.squeeze(response.outputs), label="Padé model")
+        step_times, step_output = sampled_step(plant, gains, dt, 0.01, float(times[-1]))
+        step_ax.plot(step_times, step_output / 0.01, ".", ms=2, label="discrete loop")
+        step_ax.set_title(
+            f"rise {f.rise_time_s:.2f} s, overshoot {f.overshoot_pct:.1f} %, "
+            f"settling {f.settling_time_s:.2f} s", fontsize=9,
+        )
+        step_ax.set_xlabel("time [s]")
+        phase.set_xlabel("frequency [rad/s]")
+    axes[0][0].set_ylabel("|L| [dB]")
+    axes[1][0].set_ylabel("arg L [deg]")
+    axes[2][0].set_ylabel("output / reference step")
+    axes[0][0].legend(fontsize=8)
+    axes[2][0].legend(fontsize=8)
+    try:
+        fig.savefig(file, dpi=100)
+    except OSError as exc:
+        raise InputError(f"{file}: cannot write the figure: {exc.strerror or exc}") from None

@@ -18,6 +18,7 @@ sec. 2.3): with delay = (d - 1) T + tau, 0 < tau <= T,
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -60,6 +61,18 @@ class PlantParams:
     def axis(self, name: Axis) -> AxisPlant:
         plant: AxisPlant = getattr(self, name)
         return plant
+
+
+def position_plant(plant: AxisPlant) -> AxisPlant:
+    """H(s) / s: a velocity plant (x, y) followed by the integration that makes position.
+
+    The position loops of eq. (8) close around this: C_x acts on position error while H_x
+    maps the command to velocity. Its `DiscretePlant` gives position as `.output` and the
+    velocity of `plant` as `.rate`, both exact at the samples.
+    """
+    if plant.integrating:
+        raise ValueError("position_plant expects a velocity plant (integrating=False)")
+    return dataclasses.replace(plant, integrating=True)
 
 
 def state_space(plant: AxisPlant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -132,6 +145,32 @@ class DiscretePlant:
     def rate(self) -> float:
         """The output's derivative for the integrating axes (climb rate, yaw rate); else 0."""
         return float(self._x[1]) if self.plant.integrating else 0.0
+
+    def frequency_response(
+        self, omega_rad_s: np.ndarray, of: Literal["output", "rate"] = "output"
+    ) -> np.ndarray:
+        """G(e^{j w T}) from u to `.output` (or `.rate`): the exact pulse transfer of `step`.
+
+        From x[k+1] = Phi x[k] + Gamma1 u[k-d] + Gamma0 u[k-d+1] and y[k] = C x[k]:
+        G(z) = C (z I - Phi)^{-1} (Gamma1 z^{-d} + Gamma0 z^{1-d}).
+        """
+        omega = np.atleast_1d(np.asarray(omega_rad_s, dtype=float))
+        z = np.exp(1j * omega * self.dt_s)
+        n = self._phi.shape[0]
+        if self._d == 0:
+            drive = np.multiply.outer(np.ones_like(z), self._gamma0 + self._gamma1)
+        else:
+            drive = (
+                np.multiply.outer(z ** (-self._d), self._gamma1)
+                + np.multiply.outer(z ** (1 - self._d), self._gamma0)
+            )
+        resolvent = z[:, None, None] * np.eye(n) - self._phi
+        state = np.linalg.solve(resolvent, drive[:, :, None])[:, :, 0]
+        if of == "rate":
+            response: np.ndarray = state[:, 1] if self.plant.integrating else np.zeros_like(z)
+            return response
+        output: np.ndarray = state @ self._c
+        return output
 
     def reset(self, output: float = 0.0) -> None:
         """Rest at `output` with no input in the pipeline."""
