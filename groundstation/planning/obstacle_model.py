@@ -1,0 +1,149 @@
+"""The obstacle model of section IV: inflated boxes, point-obstacle decomposition, walls.
+
+- Inflation: every obstacle and every wall is grown by the safety margin (Fig. 13's yellow
+  box). The agent must stay outside these; collision checks use exact distances.
+- Decomposition: "large obstacles are divided into several small obstacles" (sec. IV.B). The
+  outline of each raw box, and the room's walls, are sampled at a spacing of at most
+  `obstacle_spacing_m`, corners included, with the samples of each side placed symmetrically
+  about its midpoint (equal intervals, no remainder left at one end). A symmetric map
+  therefore gives a symmetric set of point obstacles (to the rounding of a coordinate), and
+  the decomposition never breaks a symmetry by accident. The points lie on the raw outlines,
+  so in free space every one is at least the safety margin away and the fields stay finite.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from groundstation.planning.geometry import (
+    Array,
+    BoxLike,
+    RoomLike,
+    box_distance,
+    boxes_array,
+    inflate,
+    point_segment_distance,
+    room_array,
+    segment_box_distance,
+    segments_meet_boxes,
+    wall_distance,
+)
+
+
+def symmetric_samples(centre: float, half_length: float, spacing_m: float) -> Array:
+    """Points from centre - half_length to centre + half_length, both ends included, at equal
+    spacing of at most `spacing_m`, placed in mirror pairs about `centre`."""
+    intervals = max(1, int(np.ceil(2.0 * half_length / spacing_m - 1e-9)))
+    # Integer numerators keep the offsets exact mirror images: (-k)/n == -(k/n).
+    unit = (2.0 * np.arange(intervals + 1) - intervals) / intervals
+    samples: Array = centre + half_length * unit
+    return samples
+
+
+def outline_points(box: Array, spacing_m: float) -> Array:
+    """(P, 2) samples of the outline of box [x_min, y_min, x_max, y_max], corners once each."""
+    cx, cy = (box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0
+    hx, hy = (box[2] - box[0]) / 2.0, (box[3] - box[1]) / 2.0
+    xs = symmetric_samples(cx, hx, spacing_m)
+    ys = symmetric_samples(cy, hy, spacing_m)[1:-1]  # the corners come with the x sides
+    return np.concatenate(
+        [
+            np.column_stack([xs, np.full_like(xs, box[1])]),
+            np.column_stack([xs, np.full_like(xs, box[3])]),
+            np.column_stack([np.full_like(ys, box[0]), ys]),
+            np.column_stack([np.full_like(ys, box[2]), ys]),
+        ]
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Workspace:
+    """The room and the obstacles the agent knows of, as the planner sees them.
+
+    `boxes` are the raw obstacles. The safety region of each obstacle and wall is every point
+    closer to it than the margin: the box grown by the margin with corners rounded to the
+    margin's radius, which is the exact configuration-space obstacle of a round drone of
+    that radius (Fig. 13's yellow box, without the square corners it does not need). Free
+    space is everything in the room outside them. `points` are the point obstacles of the
+    decomposition (obstacle outlines and walls) that the potential fields act from.
+    """
+
+    room: Array
+    boxes: Array
+    margin_m: float
+    spacing_m: float
+    points: Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        outlines = [outline_points(box, self.spacing_m) for box in (*self.boxes, self.room)]
+        object.__setattr__(self, "points", np.concatenate(outlines))
+
+    @classmethod
+    def build(
+        cls, room: RoomLike, obstacles: Sequence[BoxLike], margin_m: float, spacing_m: float
+    ) -> Workspace:
+        return cls(room_array(room), boxes_array(obstacles), margin_m, spacing_m)
+
+    def points_near(self, centre: Array, radius_m: float) -> Array:
+        """The point obstacles within `radius_m` of `centre`."""
+        offsets = self.points - centre
+        near: Array = self.points[np.einsum("nj,nj->n", offsets, offsets) <= radius_m**2]
+        return near
+
+    def clearance(self, points: Array, extra_m: float = 0.0) -> Array:
+        """(K,) how far each point is from the safety regions grown by `extra_m`; negative
+        inside. Free space is clearance >= 0. The clearance is 1-Lipschitz, which is what
+        lets `step_collides` skip the exact test for most steps."""
+        walls = wall_distance(points, self.room) - self.margin_m - extra_m
+        if len(self.boxes) == 0:
+            return walls
+        boxes = box_distance(points, self.boxes).min(axis=1) - self.margin_m - extra_m
+        result: Array = np.minimum(walls, boxes)
+        return result
+
+    def segments_clear(self, a: Array, b: Array, extra_m: float = 0.0) -> npt.NDArray[np.bool_]:
+        """(S,) whether segment a[s]-b[s] stays in the free space shrunk by `extra_m`.
+
+        The free room is convex, so both endpoints inside means the whole segment is. A
+        safety region (a box grown by r with rounded corners) is the union of the box grown
+        by r along x, the box grown by r along y, and discs of radius r at its corners.
+        """
+        reach_m = self.margin_m + extra_m
+        inner = inflate(self.room[None, :], -reach_m)[0]
+        inside: npt.NDArray[np.bool_] = np.all(
+            (a >= inner[:2]) & (a <= inner[2:]) & (b >= inner[:2]) & (b <= inner[2:]), axis=1
+        )
+        if len(self.boxes) == 0:
+            return inside
+        grown = np.concatenate([self.boxes + np.array([-reach_m, 0.0, reach_m, 0.0]),
+                                self.boxes + np.array([0.0, -reach_m, 0.0, reach_m])])
+        in_rects = segments_meet_boxes(a, b, grown).any(axis=1)
+        corners = self.boxes[:, [0, 1, 2, 1, 2, 3, 0, 3]].reshape(-1, 2)
+        in_discs = (point_segment_distance(corners, a, b) < reach_m).any(axis=0)
+        clear: npt.NDArray[np.bool_] = inside & ~in_rects & ~in_discs
+        return clear
+
+    def step_collides(self, a: Array, b: Array, clearance_a: float, clearance_b: float) -> bool:
+        """Whether the short step a-b enters a safety region, given both endpoint clearances.
+        If they add up to more than the step's length no point between can be inside
+        (1-Lipschitz clearance), so the exact test runs only near obstacles."""
+        if clearance_a < 0.0 or clearance_b < 0.0:
+            return True
+        if clearance_a + clearance_b > float(np.hypot(*(b - a))):
+            return False
+        return not bool(self.segments_clear(a[None, :], b[None, :])[0])
+
+    def raw_clearance(self, path: Array) -> float:
+        """Least distance from the polyline `path` to any raw obstacle or wall. Along a
+        segment the wall distance is concave, so its minimum is at a vertex."""
+        walls = float(wall_distance(path, self.room).min())
+        if len(self.boxes) == 0:
+            return walls
+        if len(path) == 1:
+            return min(walls, float(box_distance(path, self.boxes).min()))
+        boxes = float(segment_box_distance(path[:-1], path[1:], self.boxes).min())
+        return min(walls, boxes)

@@ -1,0 +1,1 @@
+"""Figures drawn with matplotlib's object API on the Agg canvas (no pyplot global state)."""
