@@ -8,8 +8,12 @@ nose up (MAVLink ATTITUDE convention); body-to-room rotation is yaw, then pitch,
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
 
 
 def wrap_angle_rad(angle_rad: float) -> float:
@@ -49,3 +53,119 @@ class Command:
 
 
 HOVER = Command()
+
+
+def limited_command(cmd: Command) -> Command:
+    """The command a link may put on the wire: finite, each component clamped to [-1, 1].
+
+    A command with any non-finite component becomes HOVER as a whole (never encode NaN, and
+    never fly half of a broken command); callers count the two cases with `Command.is_finite`
+    and by comparing the result.
+    """
+    if not cmd.is_finite():
+        return HOVER
+    return Command(*(min(1.0, max(-1.0, v)) for v in (cmd.forward, cmd.left, cmd.up, cmd.yaw_ccw)))
+
+
+class FlightState(enum.StrEnum):
+    """What the vehicle says it is doing, whatever its protocol."""
+
+    UNKNOWN = "unknown"
+    LANDED = "landed"
+    TAKING_OFF = "taking_off"
+    FLYING = "flying"
+    LANDING = "landing"
+    EMERGENCY = "emergency"
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """One telemetry sample, already in the project's frames (converted at the link's edge).
+
+    `time_s` is the ground station's monotonic clock when the sample was received; when the
+    sample merges several wire messages it is the receive time of the *oldest* contributing
+    one, so a stalled part of the stream makes the whole sample age. Attitude follows
+    types.py's frame note (roll right side down, pitch nose up, yaw counter-clockwise from
+    room +x). Velocities are in the heading frame (x forward, y left, z up; roll and pitch
+    left out), which is how both the AR.Drone and a MAVLink autopilot report them once
+    rotated by yaw. `battery_pct` is None when the vehicle does not report it.
+    """
+
+    time_s: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    altitude_m: float
+    vx_body_mps: float
+    vy_body_mps: float
+    vz_mps: float
+    battery_pct: float | None
+    armed: bool
+    flight_state: FlightState
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CameraFrame:
+    """One decoded bottom-camera image.
+
+    `image` is H x W x 3, uint8, BGR (OpenCV's order). `capture_time_s` is when the camera
+    took it and `receive_time_s` when the ground station had it, both on the ground station's
+    monotonic clock; `sequence` counts frames of one stream (gaps are dropped frames).
+    """
+
+    image: NDArray[np.uint8]
+    capture_time_s: float
+    receive_time_s: float
+    sequence: int
+
+
+@dataclass(frozen=True, slots=True)
+class RangeReading:
+    """One sweep of the range sensor, relative to the drone's body.
+
+    Bearings are counter-clockwise from the forward axis (the room's yaw convention), in
+    radians. `bearings_rad[i]` saw something at `distances_m[i]`; `clear_bearings_rad` are the
+    sectors that saw nothing out to `max_range_m`. Each sector is `sector_width_rad` wide.
+    Sectors without a valid reading are in neither list.
+    """
+
+    time_s: float
+    bearings_rad: tuple[float, ...]
+    distances_m: tuple[float, ...]
+    clear_bearings_rad: tuple[float, ...]
+    min_range_m: float
+    max_range_m: float
+    sector_width_rad: float
+
+    def hits(self) -> list[tuple[float, float]]:
+        """(bearing_rad, distance_m) of every sector that saw an obstacle."""
+        return list(zip(self.bearings_rad, self.distances_m, strict=True))
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorGoal:
+    """An operator asks the drone to fly to (x_m, y_m) in the room frame."""
+
+    vehicle: str
+    x_m: float
+    y_m: float
+    request_id: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorLand:
+    """An operator asks the drone to land where it is."""
+
+    vehicle: str
+    request_id: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorAbort:
+    """An operator aborts the mission: stop moving, hover, then land."""
+
+    vehicle: str
+    request_id: str = ""
+
+
+OperatorCommand = OperatorGoal | OperatorLand | OperatorAbort

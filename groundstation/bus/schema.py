@@ -1,0 +1,264 @@
+"""The JSON payloads on the zenoh bus: key names, builders for what the ground station
+publishes, and the validation of the commands it accepts. Pure: no zenoh, no clock.
+
+Every object carries `"schema": "groundstation.<name>/<version>"`. The version is bumped only
+for a change that breaks a reader (a field removed, renamed or re-meant); new fields may
+appear without a bump, so readers ignore fields they do not know. Commands are strict the
+other way round: an unknown field is refused, so a typo never moves the drone. Numbers that
+are not finite are published as null. docs/zenoh-schema.md documents every field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+from groundstation.errors import InputError
+from groundstation.ports import JsonObject
+from groundstation.types import OperatorAbort, OperatorCommand, OperatorGoal, OperatorLand
+
+KEY_ROOT = "groundstation"
+STATE = "groundstation.state/1"
+PATH = "groundstation.path/1"
+OBSTACLES = "groundstation.obstacles/1"
+EVENT = "groundstation.event/1"
+REPLY = "groundstation.cmd_reply/1"
+COMMAND_SCHEMAS = {
+    "goal": "groundstation.cmd.goal/1",
+    "land": "groundstation.cmd.land/1",
+    "abort": "groundstation.cmd.abort/1",
+}
+
+Topic = Literal["state", "path", "obstacles", "events"]
+CommandKind = Literal["goal", "land", "abort"]
+COMMAND_KINDS: tuple[CommandKind, ...] = ("goal", "land", "abort")
+EventKind = Literal["phase", "replan", "failsafe", "command", "link"]
+
+MAX_COMMAND_BYTES = 4096
+MAX_REQUEST_ID_CHARS = 64
+_VEHICLE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+
+
+def check_vehicle_name(vehicle: str) -> str:
+    """A vehicle name is one key chunk: letters, digits, `_ . -`, at most 64 characters."""
+    if not _VEHICLE_NAME.fullmatch(vehicle):
+        raise InputError(f"vehicle name {vehicle!r}: use 1 to 64 letters, digits, '_', '.' "
+                         "or '-', starting with a letter or digit")
+    return vehicle
+
+
+def topic_key(vehicle: str, topic: Topic) -> str:
+    """`groundstation/<vehicle>/<topic>`."""
+    return f"{KEY_ROOT}/{check_vehicle_name(vehicle)}/{topic}"
+
+
+def command_key(vehicle: str, kind: CommandKind) -> str:
+    """`groundstation/<vehicle>/cmd/<kind>`."""
+    return f"{KEY_ROOT}/{check_vehicle_name(vehicle)}/cmd/{kind}"
+
+
+ALL_STATES = f"{KEY_ROOT}/*/state"
+"""Subscribe here to hear every vehicle's state."""
+
+
+def to_json(payload: JsonObject) -> bytes:
+    """Compact UTF-8 JSON; raises ValueError for a NaN or Inf that slipped past a builder."""
+    return json.dumps(payload, allow_nan=False, separators=(",", ":")).encode()
+
+
+def _num(value: float | None, digits: int = 4) -> float | None:
+    if value is None or not math.isfinite(value):
+        return None
+    return round(float(value), digits)
+
+
+@dataclass(frozen=True, slots=True)
+class TickFigures:
+    """The control loop's own figures, over the flight so far."""
+
+    count: int
+    overruns: int
+    compute_ms_p50: float
+    compute_ms_p99: float
+    latency_ms_p99: float | None  # frame capture to command sent; None before the first
+
+
+@dataclass(frozen=True, slots=True)
+class StateReport:
+    """One `state` message: the estimate in the room frame and how the flight goes."""
+
+    vehicle: str
+    time_s: float  # seconds since the flight started (the runtime's monotonic clock)
+    unix_time_s: float
+    phase: str
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_rad: float
+    vx_mps: float  # room frame
+    vy_mps: float
+    vz_mps: float
+    sigma_m: float  # 1-sigma position uncertainty of the estimate
+    fix_age_s: float  # age of the newest tile fix used
+    fresh: bool  # the estimate has a recent fix
+    battery_pct: float | None
+    path_error_m: float | None  # distance from the designed path; None without a path
+    distance_to_goal_m: float | None
+    goal: tuple[float, float] | None
+    link_connected: bool
+    tick: TickFigures
+
+
+def state_payload(report: StateReport) -> dict[str, object]:
+    r = report
+    return {
+        "schema": STATE,
+        "vehicle": r.vehicle,
+        "time_s": _num(r.time_s, 3),
+        "unix_time_s": _num(r.unix_time_s, 3),
+        "phase": r.phase,
+        "pose": {"x_m": _num(r.x_m), "y_m": _num(r.y_m), "z_m": _num(r.z_m),
+                 "yaw_rad": _num(r.yaw_rad)},
+        "velocity": {"vx_mps": _num(r.vx_mps), "vy_mps": _num(r.vy_mps),
+                     "vz_mps": _num(r.vz_mps)},
+        "estimate": {"sigma_m": _num(r.sigma_m), "fix_age_s": _num(r.fix_age_s, 3),
+                     "fresh": r.fresh},
+        "battery_pct": _num(r.battery_pct, 1),
+        "path": {"error_m": _num(r.path_error_m), "distance_to_goal_m": _num(r.distance_to_goal_m),
+                 "goal": None if r.goal is None else _point(r.goal)},
+        "link": {"connected": r.link_connected},
+        "tick": {"count": r.tick.count, "overruns": r.tick.overruns,
+                 "compute_ms_p50": _num(r.tick.compute_ms_p50, 3),
+                 "compute_ms_p99": _num(r.tick.compute_ms_p99, 3),
+                 "latency_ms_p99": _num(r.tick.latency_ms_p99, 3)},
+    }
+
+
+def _point(xy: tuple[float, float]) -> dict[str, float | None]:
+    return {"x_m": _num(xy[0]), "y_m": _num(xy[1])}
+
+
+def path_payload(*, vehicle: str, time_s: float, revision: int, reason: str,
+                 waypoints: Sequence[tuple[float, float]], goal: tuple[float, float] | None,
+                 ) -> dict[str, object]:
+    """The designed path, published when it changes; `revision` counts the paths."""
+    return {"schema": PATH, "vehicle": vehicle, "time_s": _num(time_s, 3),
+            "revision": revision, "reason": reason,
+            "waypoints": [[_num(x), _num(y)] for x, y in waypoints],
+            "goal": None if goal is None else _point(goal)}
+
+
+class Rect(Protocol):
+    """An axis-aligned rectangle in the room frame: lower-left corner and size."""
+
+    @property
+    def x_m(self) -> float: ...
+    @property
+    def y_m(self) -> float: ...
+    @property
+    def width_m(self) -> float: ...
+    @property
+    def depth_m(self) -> float: ...
+
+
+def obstacles_payload(*, vehicle: str, time_s: float, revision: int, inflation_m: float,
+                      known: Sequence[Rect], sensed: Sequence[Rect]) -> dict[str, object]:
+    """The obstacle map, published when it changes: known from the scenario, sensed in flight."""
+
+    def rects(items: Sequence[Rect]) -> list[dict[str, float | None]]:
+        return [{"x_m": _num(r.x_m), "y_m": _num(r.y_m), "width_m": _num(r.width_m),
+                 "depth_m": _num(r.depth_m)} for r in items]
+
+    return {"schema": OBSTACLES, "vehicle": vehicle, "time_s": _num(time_s, 3),
+            "revision": revision, "inflation_m": _num(inflation_m), "known": rects(known),
+            "sensed": rects(sensed)}
+
+
+def event_payload(*, vehicle: str, time_s: float, unix_time_s: float, kind: EventKind,
+                  message: str, details: JsonObject | None = None) -> dict[str, object]:
+    """One thing that happened: a phase change, a re-plan, a failsafe, a command, the link."""
+    return {"schema": EVENT, "vehicle": vehicle, "time_s": _num(time_s, 3),
+            "unix_time_s": _num(unix_time_s, 3), "kind": kind, "message": message,
+            "details": dict(details or {})}
+
+
+def reply_payload(*, vehicle: str, command: CommandKind, accepted: bool, reason: str = "",
+                  request_id: str = "") -> dict[str, object]:
+    """The answer to a command query."""
+    return {"schema": REPLY, "vehicle": vehicle, "command": command, "accepted": accepted,
+            "reason": reason, "request_id": request_id}
+
+
+@dataclass(frozen=True, slots=True)
+class Rejection:
+    """Why a command was refused (sent back in the reply)."""
+
+    reason: str
+    request_id: str = ""
+
+
+_FIELDS: dict[CommandKind, frozenset[str]] = {
+    "goal": frozenset({"schema", "x_m", "y_m", "request_id"}),
+    "land": frozenset({"schema", "request_id"}),
+    "abort": frozenset({"schema", "request_id"}),
+}
+
+
+def _no_constants(name: str) -> object:
+    raise ValueError(f"{name} is not allowed")
+
+
+def parse_command(kind: CommandKind, vehicle: str, payload: bytes | None,
+                  ) -> OperatorCommand | Rejection:
+    """Validate one command query's payload.
+
+    `land` and `abort` may come without a payload; `goal` needs
+    `{"schema": "groundstation.cmd.goal/1", "x_m": ..., "y_m": ...}`.
+    """
+    if not payload:
+        if kind == "goal":
+            return Rejection(f"a goal needs a payload: {{\"schema\": "
+                             f"\"{COMMAND_SCHEMAS['goal']}\", \"x_m\": ..., \"y_m\": ...}}")
+        return OperatorLand(vehicle) if kind == "land" else OperatorAbort(vehicle)
+    if len(payload) > MAX_COMMAND_BYTES:
+        return Rejection(f"payload of {len(payload)} bytes (at most {MAX_COMMAND_BYTES})")
+    try:
+        data = json.loads(payload.decode("utf-8"), parse_constant=_no_constants)
+    except UnicodeDecodeError:
+        return Rejection("payload is not UTF-8 text")
+    except ValueError as exc:  # JSONDecodeError is a ValueError
+        return Rejection(f"payload is not JSON: {exc}")
+    if not isinstance(data, dict):
+        return Rejection(f"payload must be a JSON object, got {type(data).__name__}")
+    request_id = data.get("request_id", "")
+    if not isinstance(request_id, str) or len(request_id) > MAX_REQUEST_ID_CHARS:
+        return Rejection(f"'request_id' must be a string of at most {MAX_REQUEST_ID_CHARS} "
+                         "characters")
+    expected = COMMAND_SCHEMAS[kind]
+    if data.get("schema") != expected:
+        return Rejection(f"'schema' must be {expected!r}, got {data.get('schema')!r}",
+                         request_id)
+    unknown = sorted(set(data) - _FIELDS[kind])
+    if unknown:
+        return Rejection(f"unknown field(s) {', '.join(map(repr, unknown))} (allowed: "
+                         f"{', '.join(sorted(_FIELDS[kind]))})", request_id)
+    if kind == "land":
+        return OperatorLand(vehicle, request_id)
+    if kind == "abort":
+        return OperatorAbort(vehicle, request_id)
+    coordinates: list[float] = []
+    for name in ("x_m", "y_m"):
+        value = data.get(name)
+        if value is None:
+            return Rejection(f"missing field {name!r} (metres, room frame)", request_id)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return Rejection(f"{name!r} must be a number, got {json.dumps(value)}", request_id)
+        number = float(value) if abs(value) < 1e300 else math.inf  # 1e400 parses as inf
+        if not math.isfinite(number):
+            return Rejection(f"{name!r} must be a finite number", request_id)
+        coordinates.append(number)
+    return OperatorGoal(vehicle, coordinates[0], coordinates[1], request_id)

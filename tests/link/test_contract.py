@@ -1,0 +1,185 @@
+"""The `DroneLink` contract, run against every adapter (loopback, MAVLink over real UDP)."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from collections.abc import AsyncIterator
+
+import numpy as np
+import pytest
+
+from groundstation.errors import CommandDeniedError, LinkTimeoutError
+from groundstation.types import Command, FlightState, Telemetry
+from tests.link.drivers import (
+    ADAPTERS,
+    CONNECT_TIMEOUT_S,
+    LINK_LOSS_S,
+    Report,
+    open_driver,
+)
+from tests.link.mjpeg_server import sample_image
+
+pytestmark = pytest.mark.parametrize("adapter", ADAPTERS)
+
+
+async def first(stream: AsyncIterator[Telemetry], predicate: object, timeout_s: float = 2.0,
+                ) -> Telemetry:
+    async with asyncio.timeout(timeout_s):
+        async for sample in stream:
+            if callable(predicate) and predicate(sample):
+                return sample
+    raise AssertionError("stream ended")
+
+
+async def eventually(condition: object, timeout_s: float = 2.0) -> None:
+    async with asyncio.timeout(timeout_s):
+        while not (callable(condition) and condition()):
+            await asyncio.sleep(0.01)
+
+
+REPORT = Report(roll_rad=0.1, pitch_rad=-0.05, yaw_rad=0.7, altitude_m=1.2, forward_mps=0.3,
+                left_mps=-0.2, up_mps=0.1, battery_pct=77, armed=True,
+                flight_state=FlightState.FLYING)
+
+
+async def test_telemetry_arrives_in_the_project_frames(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        driver.set_report(REPORT)
+        sample = await first(driver.link.telemetry(), lambda t: t.battery_pct == 77
+                             and t.flight_state is FlightState.FLYING and t.armed
+                             and abs(t.yaw_rad - 0.7) < 1e-6 and t.altitude_m > 1)
+        assert sample.roll_rad == pytest.approx(0.1, abs=1e-6)
+        assert sample.pitch_rad == pytest.approx(-0.05, abs=1e-6)
+        assert sample.altitude_m == pytest.approx(1.2, abs=1e-6)
+        assert sample.vx_body_mps == pytest.approx(0.3, abs=1e-6)
+        assert sample.vy_body_mps == pytest.approx(-0.2, abs=1e-6)
+        assert sample.vz_mps == pytest.approx(0.1, abs=1e-6)
+        assert sample.time_s <= asyncio.get_running_loop().time()
+
+
+async def test_a_slow_reader_gets_the_latest_sample_and_the_skips_are_counted(
+        adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        stream = driver.link.telemetry()
+        await first(stream, lambda t: True)
+        driver.set_report(Report(battery_pct=42))
+        await asyncio.sleep(0.3)  # the vehicle keeps streaming meanwhile
+        newest = await first(stream, lambda t: True)
+        assert newest.battery_pct == 42
+        assert driver.link.counters["telemetry_overwritten"] > 3
+
+
+async def test_commands_reach_the_vehicle_with_their_signs(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        driver.link.send_command(Command(forward=0.5, left=0.25, up=-0.4, yaw_ccw=0.1))
+        await eventually(lambda: driver.received_commands())
+        assert driver.received_commands()[-1] == pytest.approx((0.5, 0.25, -0.4, 0.1))
+
+
+async def test_a_non_finite_command_is_sent_as_zero_and_counted(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        driver.link.send_command(Command(forward=math.nan, left=0.3))
+        driver.link.send_command(Command(up=math.inf))
+        driver.link.send_command(Command(forward=3.0, yaw_ccw=-2.0))
+        await eventually(lambda: len(driver.received_commands()) == 3)
+        assert driver.received_commands() == [(0, 0, 0, 0), (0, 0, 0, 0), (1.0, 0, 0, -1.0)]
+        assert driver.link.counters["tx_nan_zeroed"] == 2
+        assert driver.link.counters["tx_clamped"] == 1
+
+
+async def test_takeoff_returns_once_flying_and_land_once_landed(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        await driver.link.takeoff(timeout=3.0)
+        sample = await first(driver.link.telemetry(), lambda t: True)
+        assert sample.flight_state is FlightState.FLYING
+        await driver.link.land(timeout=3.0)
+        sample = await first(driver.link.telemetry(), lambda t: True)
+        assert sample.flight_state is FlightState.LANDED
+
+
+async def test_a_refused_takeoff_raises_command_denied(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        driver.set_answer("takeoff", "deny")
+        with pytest.raises(CommandDeniedError, match="refused by the vehicle"):
+            await driver.link.takeoff(timeout=3.0)
+
+
+async def test_an_unanswered_takeoff_times_out_within_its_timeout(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        driver.set_answer("takeoff", "silent")
+        start = time.monotonic()
+        with pytest.raises(LinkTimeoutError):
+            await driver.link.takeoff(timeout=1.0)
+        assert time.monotonic() - start < 1.5
+
+
+async def test_emergency_is_confirmed(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        await driver.link.emergency(timeout=2.0)
+
+
+async def test_a_silent_vehicle_times_out_the_connect_without_hanging(adapter: str) -> None:
+    async with open_driver(adapter, connect=False, silent=True) as driver:
+        start = time.monotonic()
+        with pytest.raises(LinkTimeoutError, match="within"):
+            await driver.link.__aenter__()
+        assert time.monotonic() - start < CONNECT_TIMEOUT_S + 0.5
+
+
+async def test_link_loss_is_detected_and_recovery_seen(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        assert driver.link.connected
+        driver.silence(True)
+        start = time.monotonic()
+        await eventually(lambda: not driver.link.connected, timeout_s=LINK_LOSS_S + 1.0)
+        assert time.monotonic() - start >= LINK_LOSS_S - 0.3
+        driver.silence(False)
+        driver.set_report(Report())
+        await eventually(lambda: driver.link.connected)
+
+
+async def test_camera_frames_arrive_decoded(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        image = sample_image(seed=3)
+        frames = driver.link.frames()
+
+        async def next_frame() -> np.ndarray:
+            async for frame in frames:
+                return frame.image
+            raise AssertionError("stream ended")
+
+        got = asyncio.ensure_future(next_frame())
+        async with asyncio.timeout(5.0):
+            while not got.done():
+                driver.push_frame(image)
+                await asyncio.sleep(0.05)
+        decoded = got.result()
+        assert decoded.shape == image.shape and decoded.dtype == np.uint8
+        assert np.abs(decoded.astype(int) - image.astype(int)).mean() < 3.0
+
+
+async def test_range_sweeps_arrive_body_relative(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        ranges = driver.link.ranges()
+        # 1.5 m dead ahead, 0.8 m at 45 degrees to the left, 2 m on the right.
+        hits = [(0.0, 1.5), (math.radians(45), 0.8), (math.radians(-90), 2.0)]
+        await asyncio.sleep(0.1)
+        driver.push_sweep(hits, max_range_m=4.0)
+        async with asyncio.timeout(2.0):
+            sweep = await anext(aiter(ranges))
+        got = sorted(zip(sweep.bearings_rad, sweep.distances_m, strict=True))
+        flat = [v for pair in got for v in pair]
+        assert flat == pytest.approx([v for pair in sorted(hits) for v in pair], abs=1e-6)
+        assert sweep.max_range_m == pytest.approx(4.0)
+        assert len(sweep.clear_bearings_rad) == 72 - 3
+
+
+async def test_streams_end_when_the_link_closes(adapter: str) -> None:
+    async with open_driver(adapter) as driver:
+        stream = driver.link.telemetry()
+        await first(stream, lambda t: True)
+    async with asyncio.timeout(1.0):
+        rest = [sample async for sample in stream]
+    assert len(rest) <= 1
