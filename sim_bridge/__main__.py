@@ -1,0 +1,257 @@
+"""`python -m sim_bridge`: the simulated drone on the wire, scored on the truth.
+
+    python -m sim_bridge [--protocol mavlink] --scenario configs/fig14_room.toml \
+        [--mavlink-gcs 127.0.0.1:14550] [--mavlink-port 14555] [--camera-port 8080] \
+        [--zenoh-listen tcp/127.0.0.1:7448] [--seed N] [--realtime | --lockstep] [--duration-s S]
+
+It prints where it listens (one `sim_bridge: ...` line each), runs until the mission ends
+(landed and disarmed after a flight), `--duration-s` simulated seconds pass, or Ctrl-C /
+SIGTERM, then prints the JSON score as its last line. A bad scenario or a busy port is one
+line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import errno
+import json
+import math
+import signal
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from groundstation.errors import GroundstationError, InputError
+from groundstation.scenario import Scenario, load_scenario
+from sim_bridge.camera_server import MjpegServer
+from sim_bridge.clock import LockstepClock, RealTimeClock
+from sim_bridge.config import SimConfig, sim_config_from_scenario
+from sim_bridge.drone import SimDrone
+from sim_bridge.mavlink_vehicle import VideoStream
+from sim_bridge.protocols import DEFAULT_PROTOCOL, PROTOCOLS, Endpoint, protocol_module
+from sim_bridge.runner import Runner
+from sim_bridge.truth_publisher import TruthPublisher, open_session, score_key, truth_key
+
+EXIT_BAD_INPUT = 2
+DEFAULT_CAMERA_PORT = 8080
+_LISTEN_ERRNOS = (errno.EADDRINUSE, errno.EADDRNOTAVAIL, errno.EACCES)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m sim_bridge",
+        description="A simulated quadrotor (eq. 1 dynamics, rendered bottom camera, range "
+        "sensor, failsafes) that speaks a drone protocol on 127.0.0.1 and is scored on the "
+        "ground truth.",
+    )
+    parser.add_argument(
+        "--protocol",
+        choices=sorted(PROTOCOLS),
+        default=DEFAULT_PROTOCOL,
+        help=f"wire protocol (default {DEFAULT_PROTOCOL})",
+    )
+    parser.add_argument("--scenario", required=True, help="scenario TOML file (configs/*.toml)")
+    parser.add_argument("--seed", type=int, default=None, help="random seed (default: [sim] seed)")
+    clock = parser.add_mutually_exclusive_group()
+    clock.add_argument(
+        "--realtime",
+        dest="lockstep",
+        action="store_false",
+        help="follow the wall clock (the default: a ground station in another process)",
+    )
+    clock.add_argument(
+        "--lockstep",
+        dest="lockstep",
+        action="store_true",
+        help="free-run a virtual clock as fast as possible, one physics step at a time "
+        "(needs --duration-s; for scripted runs and benchmarks)",
+    )
+    parser.set_defaults(lockstep=False)
+    parser.add_argument(
+        "--duration-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S simulated seconds (default: at the mission end or a signal)",
+    )
+    parser.add_argument(
+        "--keep-running",
+        action="store_true",
+        help="do not stop at the mission end (landed and disarmed after a flight)",
+    )
+    parser.add_argument(
+        "--camera-port",
+        type=int,
+        default=DEFAULT_CAMERA_PORT,
+        metavar="PORT",
+        help=f"HTTP port of the MJPEG bottom camera (default {DEFAULT_CAMERA_PORT}; 0: any free)",
+    )
+    parser.add_argument("--no-camera", action="store_true", help="serve no camera")
+    parser.add_argument(
+        "--zenoh-listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="publish the truth on zenoh, listening here (e.g. tcp/127.0.0.1:7448); repeatable."
+        " Without --zenoh-listen / --zenoh-connect no zenoh session is opened",
+    )
+    parser.add_argument(
+        "--zenoh-connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="publish the truth on zenoh, connecting here (e.g. the ground station's "
+        "tcp/127.0.0.1:7447); repeatable",
+    )
+    for name in PROTOCOLS:
+        module = protocol_module(name)
+        module.add_arguments(parser.add_argument_group(f"{name}: {module.HELP}"))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.duration_s is not None and not (
+            math.isfinite(args.duration_s) and args.duration_s > 0
+        ):
+            raise InputError(f"--duration-s must be a positive number, got {args.duration_s}")
+        if args.lockstep and args.duration_s is None:
+            raise InputError("--lockstep needs --duration-s (nothing else would stop it)")
+        if args.seed is not None and args.seed < 0:
+            raise InputError(f"--seed must not be negative, got {args.seed}")
+        scenario = load_scenario(args.scenario)
+        config = sim_config_from_scenario(scenario)
+        return asyncio.run(_serve(args, scenario, config))
+    except GroundstationError as exc:
+        print(f"sim_bridge: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+async def _listen(what: str, opener: Any) -> Any:
+    """Await `opener`, turning a port that cannot be bound into a one-line InputError."""
+    try:
+        return await opener
+    except OSError as exc:
+        if exc.errno in _LISTEN_ERRNOS:
+            raise InputError(f"{what}: cannot listen: {exc.strerror or exc}") from None
+        raise
+
+
+async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig) -> int:
+    sim = SimDrone(scenario, config, seed=args.seed, camera=not args.no_camera)
+    runner = Runner(sim)
+    camera: MjpegServer | None = None
+    video: VideoStream | None = None
+    endpoint: Endpoint | None = None
+    publisher: TruthPublisher | None = None
+    session: Any = None
+    try:
+        if sim.camera is not None:
+            camera = MjpegServer(sim)
+            await _listen(
+                f"camera on 127.0.0.1:{args.camera_port}",
+                camera.start("127.0.0.1", args.camera_port),
+            )
+            runner.add(camera)
+            model = sim.camera.model
+            video = VideoStream(
+                camera.stream_uri,
+                config.camera.frame_rate_hz,
+                model.width_px,
+                model.height_px,
+                math.degrees(2 * math.atan(model.width_px / 2 / model.fx_px)),
+            )
+        endpoint = await _listen(
+            args.protocol, protocol_module(args.protocol).open_endpoint(args, sim, runner, video)
+        )
+        runner.add(endpoint)
+        if args.zenoh_listen or args.zenoh_connect:
+            session = await asyncio.to_thread(open_session, args.zenoh_listen, args.zenoh_connect)
+            publisher = TruthPublisher(sim, session)
+            runner.add(publisher)
+        _announce(sim, scenario, endpoint, camera, args)
+        await _fly(args, runner)
+    finally:
+        score = _final_score(sim, runner, endpoint, camera)
+        if publisher is not None:
+            publisher.publish_score(score)
+            publisher.close()
+        if session is not None:
+            await asyncio.to_thread(session.close)
+        if endpoint is not None:
+            endpoint.close()
+        if camera is not None:
+            await camera.close()
+    print(json.dumps(score), flush=True)
+    return 0
+
+
+async def _fly(args: argparse.Namespace, runner: Runner) -> None:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    try:
+        until = math.inf if args.duration_s is None else args.duration_s
+        if args.lockstep:
+            await runner.run_lockstep(
+                LockstepClock(), stop, until_s=until, stop_at_mission_end=not args.keep_running
+            )
+        else:
+            await runner.run_realtime(
+                RealTimeClock(), stop, until_s=until, stop_at_mission_end=not args.keep_running
+            )
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(ValueError, RuntimeError):
+                loop.remove_signal_handler(sig)
+
+
+def _announce(
+    sim: SimDrone,
+    scenario: Scenario,
+    endpoint: Endpoint,
+    camera: MjpegServer | None,
+    args: argparse.Namespace,
+) -> None:
+    vehicle = sim.config.vehicle
+    lines = [f"scenario {scenario.name} ({scenario.source}), seed {sim.seed}, vehicle {vehicle}"]
+    lines += endpoint.describe()
+    if camera is not None:
+        lines.append(f"camera: {camera.stream_uri}")
+    if args.zenoh_listen or args.zenoh_connect:
+        where = ", ".join(
+            [
+                *(f"listen {e}" for e in args.zenoh_listen),
+                *(f"connect {e}" for e in args.zenoh_connect),
+            ]
+        )
+        lines.append(f"zenoh: {truth_key(vehicle)} and {score_key(vehicle)} ({where})")
+    lines.append("clock: " + ("lockstep" if args.lockstep else "real time"))
+    for line in lines:
+        print(f"sim_bridge: {line}", flush=True)
+
+
+def _final_score(
+    sim: SimDrone, runner: Runner, endpoint: Endpoint | None, camera: MjpegServer | None
+) -> dict[str, Any]:
+    score = sim.score()
+    score["link"] = endpoint.counters() if endpoint is not None else {}
+    if sim.camera is not None:
+        score["camera"] = {
+            "frames_rendered": sim.camera.captured,
+            "frames_dropped": sim.camera.dropped,
+            "frames_served": camera.frames_encoded if camera is not None else 0,
+        }
+    score["runtime"] = {
+        "late_wakeups": runner.late_wakeups,
+        "max_lateness_ms": round(runner.max_lateness_s * 1000, 3),
+    }
+    return score
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""The bottom camera: the floor's tiles rendered from the true pose, with a real camera's faults.
+
+The picture is the localization core's own renderer (`render_camera_view`, the same source of
+truth as the printed sheet), seen through its `CameraModel`, from the TRUE pose including the
+tilt of an accelerating drone. Then, in the order light meets a sensor:
+
+1. blur (defocus, Gaussian, `sigma_px`),
+2. exposure: gain(t) = 1 + amplitude sin(2 pi t / period_s) on the grey levels,
+3. sensor noise: additive Gaussian, `std_grey` grey levels,
+
+each switched on or off by its own table. A dropped frame (probability `rate`) is never
+rendered. Draws come from the camera's own random stream, so the camera never changes the
+trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from groundstation.localization.camera import CameraModel
+from groundstation.localization.pattern import FloorPattern
+from groundstation.localization.render import render_camera_view
+from groundstation.types import Pose
+from sim_bridge.config import CameraParams
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """One grey frame (H x W, uint8) and its capture time on the vehicle clock."""
+
+    t_s: float
+    index: int
+    image: np.ndarray
+
+
+class BottomCamera:
+    """Renders frames on request; counts what it drops."""
+
+    def __init__(
+        self,
+        params: CameraParams,
+        rng: np.random.Generator,
+        floor: FloorPattern | None = None,
+        model: CameraModel | None = None,
+    ) -> None:
+        self.params = params
+        self.floor = floor if floor is not None else FloorPattern()
+        self.model = model if model is not None else CameraModel()
+        self._rng = rng
+        self.captured = 0
+        self.dropped = 0
+
+    def capture(self, t_s: float, pose: Pose) -> Frame | None:
+        """The frame at t_s from `pose`, or None when this one is dropped."""
+        p = self.params
+        index = self.captured + self.dropped
+        if p.drops.enabled and self._rng.random() < p.drops.rate:
+            self.dropped += 1
+            return None
+        image: np.ndarray = render_camera_view(pose, self.model, self.floor)
+        if p.blur.enabled:
+            image = np.asarray(cv2.GaussianBlur(image, (0, 0), p.blur.sigma_px), dtype=np.uint8)
+        gain = 1.0
+        if p.exposure.enabled:
+            gain += p.exposure.amplitude * math.sin(math.tau * t_s / p.exposure.period_s)
+        if gain != 1.0 or (p.noise.enabled and p.noise.std_grey > 0):
+            work = image.astype(np.float32) * np.float32(gain)
+            if p.noise.enabled and p.noise.std_grey > 0:
+                work += self._rng.normal(0.0, p.noise.std_grey, work.shape).astype(np.float32)
+            image = np.clip(work, 0, 255).astype(np.uint8)
+        self.captured += 1
+        return Frame(t_s, index, image)
+
+
+def encode_jpeg(image: np.ndarray, quality: int) -> bytes:
+    """JPEG bytes of a grey image."""
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise RuntimeError("JPEG encoding failed")
+    return bytes(buf.tobytes())

@@ -1,0 +1,571 @@
+"""The simulated drone as a MAVLink 2 vehicle: telemetry streams out, sticks and commands in.
+
+pymavlink's dialect `pymavlink.dialects.v20.common` is the codec; the transport is whatever
+the caller gives (`send(datagram, address)`): an asyncio UDP endpoint (`open_udp`), or a list
+in memory for in-process lockstep use without sockets.
+
+Addressing, like SITL: telemetry goes to the configured ground-station address and to every
+peer that sent a valid MAVLink frame in the last `peer_timeout_s`.
+
+Frames at the edge (the core speaks the project's frames, see ground-pattern.md):
+- MANUAL_CONTROL -> Command (each axis / 1000; INT16_MAX = axis unused = 0):
+  x -> forward (+ = forward), y -> left = -y (MAVLink + = right), z -> up (vertical speed;
+  0 holds the altitude, -1000..1000, not a 0..1000 throttle), r -> yaw_ccw = -r (MAVLink
+  + = clockwise, as PX4 and ArduPilot read it).
+- Room -> NED: room +x is north, room +y is west, up is -down. So ATTITUDE yaw =
+  -room yaw (clockwise from north), yawspeed = -room yaw rate; roll and pitch are the same
+  numbers in both (roll + = right side down, pitch + = nose up).
+- OPTICAL_FLOW: flow_comp_m_x = body forward ground velocity, flow_comp_m_y = body RIGHT
+  ground velocity (= -left), in m/s (FRD body axes); ground_distance = height above the
+  floor in m; quality 255 airborne, 0 on the floor; flow_x/flow_y/flow_rate_* unused (0).
+- OBSTACLE_DISTANCE: MAV_FRAME_BODY_FRD, element 0 is the leftmost sector, angle_offset its
+  centre in degrees (negative = left of forward), increment_f the sector width clockwise;
+  distances in cm, max_distance + 1 = nothing seen, UINT16_MAX = element unused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from groundstation.types import Command
+from sim_bridge.drone import Outcome, Phase, SimDrone, Verdict
+from sim_bridge.mavlink_rx import RxCounters, decode_datagram
+from sim_bridge.protocols import parse_address
+from sim_bridge.runner import TIME_EPS_S, Runner
+
+Address = tuple[str, int]
+
+INT16_MAX = 32767
+UINT16_MAX = 65535
+FORCE_DISARM_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in the air
+
+VERDICT_RESULT = {
+    Verdict.ACCEPTED: mavlink.MAV_RESULT_ACCEPTED,
+    Verdict.TEMPORARILY_REJECTED: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    Verdict.DENIED: mavlink.MAV_RESULT_DENIED,
+}
+LANDED_STATE = {
+    Phase.LANDED: mavlink.MAV_LANDED_STATE_ON_GROUND,
+    Phase.TAKING_OFF: mavlink.MAV_LANDED_STATE_TAKEOFF,
+    Phase.FLYING: mavlink.MAV_LANDED_STATE_IN_AIR,
+    Phase.LANDING: mavlink.MAV_LANDED_STATE_LANDING,
+}
+# HEARTBEAT custom_mode: the flight phase.
+CUSTOM_MODE = {Phase.LANDED: 0, Phase.TAKING_OFF: 1, Phase.FLYING: 2, Phase.LANDING: 3}
+SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_OPTICAL_FLOW
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+)
+
+
+@dataclass(frozen=True, slots=True)
+class VideoStream:
+    """What VIDEO_STREAM_INFORMATION advertises for the bottom camera."""
+
+    uri: str
+    framerate_hz: float
+    width_px: int
+    height_px: int
+    hfov_deg: float
+
+
+@dataclass
+class _Stream:
+    """A periodic message: due at anchor + n * interval (no drift from adding up periods)."""
+
+    interval_s: float | None  # None: not sent
+    default_s: float | None
+    anchor_s: float = 0.0
+    n: int = 0
+
+    @property
+    def next_due_s(self) -> float:
+        if self.interval_s is None:
+            return math.inf
+        return self.anchor_s + self.n * self.interval_s
+
+    def restart(self, t_s: float) -> None:
+        self.anchor_s, self.n = t_s, 0
+
+    def sent(self, t_s: float) -> None:
+        """Move to the next slot; after a stall, resynchronise instead of bursting."""
+        self.n += 1
+        if self.next_due_s <= t_s + TIME_EPS_S:
+            self.restart(t_s)
+            self.n = 1
+
+
+def _interval(rate_hz: float) -> float | None:
+    return 1.0 / rate_hz if rate_hz > 0 else None
+
+
+class _Encoder:
+    """pymavlink's MAVLink object as an encoder: `send()` numbers frames and hands them over."""
+
+    def __init__(self, system_id: int, component_id: int, out: Callable[[bytes], None]) -> None:
+        self._out = out
+        self.mav = mavlink.MAVLink(self, srcSystem=system_id, srcComponent=component_id)
+
+    def write(self, frame: bytes) -> None:  # called by MAVLink.send
+        self._out(bytes(frame))
+
+
+class MavlinkVehicle:
+    """One vehicle on the wire around one `SimDrone`."""
+
+    def __init__(
+        self,
+        sim: SimDrone,
+        *,
+        send: Callable[[bytes, Address], None],
+        now: Callable[[], float],
+        gcs: Address | None,
+        video: VideoStream | None = None,
+    ) -> None:
+        """`now()` brings the world up to the present and returns it (the runner's `sync`)."""
+        self.sim = sim
+        self._send = send
+        self._now = now
+        self.gcs = gcs
+        self._video = video
+        self._peers: dict[Address, float] = {}
+        self.counters = RxCounters()
+        self.tx_frames = 0
+        self.tx_errors = 0
+        cfg = sim.config
+        self.system_id, self.component_id = cfg.system_id, cfg.component_id
+        self._encoder = _Encoder(self.system_id, self.component_id, self._broadcast)
+        rates = cfg.mavlink
+        defaults: dict[int, float | None] = {
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: _interval(rates.heartbeat_rate_hz),
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: _interval(rates.sys_status_rate_hz),
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: _interval(rates.attitude_rate_hz),
+            mavlink.MAVLINK_MSG_ID_OPTICAL_FLOW: _interval(rates.optical_flow_rate_hz),
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _interval(rates.extended_sys_state_rate_hz),
+        }
+        if sim.range_sensor is not None:
+            defaults[mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE] = _interval(
+                rates.obstacle_distance_rate_hz
+            )
+        if video is not None:
+            defaults[mavlink.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION] = _interval(
+                rates.video_stream_information_rate_hz
+            )
+        self._builders: dict[int, Callable[[float], mavlink.MAVLink_message]] = {
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
+            mavlink.MAVLINK_MSG_ID_OPTICAL_FLOW: self._optical_flow,
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._extended_sys_state,
+            mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: self._obstacle_distance,
+            mavlink.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION: self._video_stream_information,
+        }
+        t = sim.time_s
+        self._streams = {
+            msg_id: _Stream(interval, interval, anchor_s=t) for msg_id, interval in defaults.items()
+        }
+
+    # ----- scheduled output (the runner calls these) -----------------------------------------
+
+    def next_due_s(self) -> float:
+        return min((s.next_due_s for s in self._streams.values()), default=math.inf)
+
+    def pump(self, t_s: float) -> None:
+        """Send every stream message due at or before t_s."""
+        self._expire_peers(t_s)
+        for msg_id, stream in self._streams.items():
+            if stream.next_due_s <= t_s + TIME_EPS_S:
+                self._emit(self._builders[msg_id](t_s))
+                stream.sent(t_s)
+
+    # ----- input -----------------------------------------------------------------------------
+
+    def receive_datagram(self, data: bytes, addr: Address) -> None:
+        """Handle one datagram from `addr`; never raises for bad data (it is counted)."""
+        self.counters.datagrams += 1
+        decoded = decode_datagram(data)
+        if decoded.problem is not None:
+            self.counters.rejected[decoded.problem] += 1
+            return
+        now = self._now()
+        self._peers[addr] = now
+        problem: str | None = None
+        handled = 0
+        for message in decoded.messages:
+            result = self._handle(message, now)
+            if result == "handled":
+                handled += 1
+            elif result != "ignored" and problem is None:
+                problem = result
+        if problem is not None:
+            self.counters.rejected[problem] += 1
+        elif handled:
+            self.counters.accepted += 1
+        else:
+            self.counters.rejected["rx_ignored"] += 1
+
+    def _handle(self, message: mavlink.MAVLink_message, now: float) -> str:
+        kind = message.get_type()
+        if kind == "HEARTBEAT":
+            if message.type == mavlink.MAV_TYPE_GCS:
+                self.sim.note_gcs_heartbeat()
+            return "handled"
+        if kind == "MANUAL_CONTROL":
+            return self._manual_control(message)
+        if kind == "COMMAND_LONG":
+            return self._command_long(message, now)
+        return "ignored"
+
+    def _for_us(self, system: int, component: int | None = None) -> bool:
+        return system in (0, self.system_id) and component in (None, 0, self.component_id)
+
+    def _manual_control(self, m: Any) -> str:
+        if not self._for_us(m.target):
+            return "rx_wrong_target"
+        axes = []
+        for value in (m.x, m.y, m.z, m.r):
+            if value == INT16_MAX:  # this axis is not used
+                value = 0
+            if not -1000 <= value <= 1000:
+                return "rx_out_of_range"
+            axes.append(value / 1000.0)
+        x, y, z, r = axes
+        self.sim.set_stick(Command(forward=x, left=-y, up=z, yaw_ccw=-r))
+        return "handled"
+
+    def _command_long(self, m: Any, now: float) -> str:
+        if not self._for_us(m.target_system, m.target_component):
+            return "rx_wrong_target"
+        cmd = int(m.command)
+        followup: mavlink.MAVLink_message | None = None
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            outcome = self._arm_disarm(m.param1, m.param2)
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
+            height = m.param7 if math.isfinite(m.param7) and m.param7 > 0 else None
+            outcome = self.sim.takeoff(height)
+        elif cmd == mavlink.MAV_CMD_NAV_LAND:
+            outcome = self.sim.land()
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            outcome = self._set_message_interval(m.param1, m.param2, now)
+        elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
+            outcome, followup = self._get_message_interval(m.param1)
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            outcome, followup = self._request_message(m.param1, now)
+        else:
+            self._ack(m, mavlink.MAV_RESULT_UNSUPPORTED)
+            return "handled"
+        self._ack(m, VERDICT_RESULT[outcome.verdict])
+        if followup is not None:
+            self._emit(followup)
+        return "handled"
+
+    def _arm_disarm(self, param1: float, param2: float) -> Outcome:
+        if param1 == 1.0:
+            return self.sim.arm()
+        if param1 == 0.0:
+            return self.sim.disarm(force=param2 == FORCE_DISARM_MAGIC)
+        return Outcome(Verdict.DENIED, f"param1 must be 0 or 1, got {param1}")
+
+    def _stream_id(self, value: float) -> int | None:
+        if not math.isfinite(value) or value != int(value) or int(value) not in self._streams:
+            return None
+        return int(value)
+
+    def _set_message_interval(self, msg: float, interval_us: float, now: float) -> Outcome:
+        msg_id = self._stream_id(msg)
+        if msg_id is None:
+            return Outcome(Verdict.DENIED, f"message {msg} is not streamed by this vehicle")
+        stream = self._streams[msg_id]
+        if interval_us == 0:
+            stream.interval_s = stream.default_s
+        elif interval_us == -1:
+            stream.interval_s = None
+        elif math.isfinite(interval_us) and interval_us > 0:
+            # No faster than the physics: a message per physics step at most.
+            stream.interval_s = max(interval_us * 1e-6, self.sim.dt_s)
+        else:
+            return Outcome(Verdict.DENIED, f"interval {interval_us} us")
+        stream.restart(now)
+        return Outcome(Verdict.ACCEPTED, "")
+
+    def _get_message_interval(self, msg: float) -> tuple[Outcome, mavlink.MAVLink_message | None]:
+        msg_id = self._stream_id(msg)
+        if msg_id is None:
+            return Outcome(Verdict.DENIED, "not streamed"), None
+        interval = self._streams[msg_id].interval_s
+        us = -1 if interval is None else round(interval * 1e6)
+        return Outcome(Verdict.ACCEPTED, ""), self._encoder.mav.message_interval_encode(msg_id, us)
+
+    def _request_message(
+        self, msg: float, now: float
+    ) -> tuple[Outcome, mavlink.MAVLink_message | None]:
+        msg_id = self._stream_id(msg)
+        if msg_id is None:
+            return Outcome(Verdict.DENIED, "not available"), None
+        return Outcome(Verdict.ACCEPTED, ""), self._builders[msg_id](now)
+
+    def _ack(self, m: Any, result: int) -> None:
+        src = m.get_header()
+        self._emit(
+            self._encoder.mav.command_ack_encode(
+                m.command, result, target_system=src.srcSystem, target_component=src.srcComponent
+            )
+        )
+
+    # ----- output ----------------------------------------------------------------------------
+
+    def _emit(self, message: mavlink.MAVLink_message) -> None:
+        self._encoder.mav.send(message)
+
+    def _broadcast(self, frame: bytes) -> None:
+        targets = set(self._peers)
+        if self.gcs is not None:
+            targets.add(self.gcs)
+        for addr in targets:
+            try:
+                self._send(frame, addr)
+                self.tx_frames += 1
+            except OSError:
+                self.tx_errors += 1
+
+    def _expire_peers(self, t_s: float) -> None:
+        timeout = self.sim.config.mavlink.peer_timeout_s
+        for addr in [a for a, seen in self._peers.items() if t_s - seen > timeout]:
+            del self._peers[addr]
+
+    def _heartbeat(self, t_s: float) -> mavlink.MAVLink_message:
+        sim = self.sim
+        base = (
+            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+            | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        )
+        if sim.armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        if sim.airborne and sim.watchdog.gcs_lost:
+            status = mavlink.MAV_STATE_CRITICAL
+        elif sim.armed:
+            status = mavlink.MAV_STATE_ACTIVE
+        else:
+            status = mavlink.MAV_STATE_STANDBY
+        return self._encoder.mav.heartbeat_encode(
+            mavlink.MAV_TYPE_QUADROTOR,
+            mavlink.MAV_AUTOPILOT_GENERIC,
+            base,
+            CUSTOM_MODE[sim.phase],
+            status,
+        )
+
+    def _sys_status(self, t_s: float) -> mavlink.MAVLink_message:
+        battery = self.sim.battery
+        return self._encoder.mav.sys_status_encode(
+            SENSORS,
+            SENSORS,
+            SENSORS,
+            0,
+            round(battery.voltage_v * 1000),
+            -1,
+            round(battery.remaining_pct),
+            0,
+            self.counters.rejected_total % 65536,
+            0,
+            0,
+            0,
+            0,
+        )
+
+    def _attitude(self, t_s: float) -> mavlink.MAVLink_message:
+        a = self.sim.measure_attitude()
+        return self._encoder.mav.attitude_encode(
+            round(t_s * 1000) & 0xFFFFFFFF,
+            a.roll_rad,
+            a.pitch_rad,
+            -a.yaw_rad,
+            a.roll_rate_radps,
+            a.pitch_rate_radps,
+            -a.yaw_rate_radps,
+        )
+
+    def _optical_flow(self, t_s: float) -> mavlink.MAVLink_message:
+        f = self.sim.measure_flow()
+        return self._encoder.mav.optical_flow_encode(
+            round(t_s * 1e6),
+            0,
+            0,
+            0,
+            f.v_forward_mps,
+            -f.v_left_mps,
+            255 if f.valid else 0,
+            f.ground_distance_m,
+        )
+
+    def _extended_sys_state(self, t_s: float) -> mavlink.MAVLink_message:
+        return self._encoder.mav.extended_sys_state_encode(
+            mavlink.MAV_VTOL_STATE_UNDEFINED, LANDED_STATE[self.sim.phase]
+        )
+
+    def _obstacle_distance(self, t_s: float) -> mavlink.MAVLink_message:
+        scan = self.sim.scan_range()
+        assert scan is not None  # only streamed when the drone has a range sensor
+        min_cm = round(scan.min_range_m * 100)
+        max_cm = round(scan.max_range_m * 100)
+        distances = [UINT16_MAX] * 72
+        for i, d in enumerate(scan.distances_m):
+            distances[i] = max_cm + 1 if d is None else max(min_cm, min(max_cm, round(d * 100)))
+        width_deg = math.degrees(scan.sector_width_rad)
+        offset_deg = -math.degrees(scan.bearings_rad[0])
+        whole = round(width_deg)
+        return self._encoder.mav.obstacle_distance_encode(
+            round(t_s * 1e6),
+            mavlink.MAV_DISTANCE_SENSOR_LASER,
+            distances,
+            whole if abs(whole - width_deg) < 1e-9 and 1 <= whole <= 255 else 0,
+            min_cm,
+            max_cm,
+            increment_f=width_deg,
+            angle_offset=offset_deg,
+            frame=mavlink.MAV_FRAME_BODY_FRD,
+        )
+
+    def _video_stream_information(self, t_s: float) -> mavlink.MAVLink_message:
+        v = self._video
+        assert v is not None  # only streamed when a camera server runs
+        return self._encoder.mav.video_stream_information_encode(
+            1,
+            1,
+            mavlink.VIDEO_STREAM_TYPE_TCP_MPEG,  # no MJPEG type exists; the uri says http
+            mavlink.VIDEO_STREAM_STATUS_FLAGS_RUNNING,
+            v.framerate_hz,
+            v.width_px,
+            v.height_px,
+            0,
+            0,
+            round(v.hfov_deg),
+            b"bottom camera",
+            v.uri.encode("ascii"),
+            mavlink.VIDEO_STREAM_ENCODING_UNKNOWN,
+            1,  # a non-MAVLink camera attached to this autopilot
+        )
+
+    def counters_dict(self) -> dict[str, int]:
+        return {**self.counters.as_dict(), "tx_frames": self.tx_frames, "tx_errors": self.tx_errors}
+
+
+class _UdpProtocol(asyncio.DatagramProtocol):
+    def __init__(self) -> None:
+        self.vehicle: MavlinkVehicle | None = None
+        self.send_errors = 0
+
+    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
+        if self.vehicle is not None:
+            self.vehicle.receive_datagram(data, (str(addr[0]), int(addr[1])))
+
+    def error_received(self, exc: Exception) -> None:
+        # e.g. ICMP port unreachable while no ground station listens yet: count, carry on.
+        self.send_errors += 1
+
+
+@dataclass
+class UdpEndpoint:
+    """A `MavlinkVehicle` on a bound UDP socket."""
+
+    vehicle: MavlinkVehicle
+    transport: asyncio.DatagramTransport
+    protocol: _UdpProtocol
+
+    @property
+    def address(self) -> Address:
+        host, port = self.transport.get_extra_info("sockname")[:2]
+        return str(host), int(port)
+
+    def next_due_s(self) -> float:
+        return self.vehicle.next_due_s()
+
+    def pump(self, t_s: float) -> None:
+        self.vehicle.pump(t_s)
+
+    def describe(self) -> list[str]:
+        host, port = self.address
+        gcs = self.vehicle.gcs
+        to = f", telemetry to {gcs[0]}:{gcs[1]}" if gcs is not None else ""
+        return [
+            f"mavlink: udp {host}:{port}, system {self.vehicle.system_id} "
+            f"component {self.vehicle.component_id}{to}"
+        ]
+
+    def counters(self) -> dict[str, int]:
+        return {**self.vehicle.counters_dict(), "tx_send_errors": self.protocol.send_errors}
+
+    def close(self) -> None:
+        self.transport.close()
+
+
+async def open_udp(
+    sim: SimDrone,
+    *,
+    bind: Address,
+    gcs: Address | None,
+    now: Callable[[], float],
+    video: VideoStream | None = None,
+) -> UdpEndpoint:
+    """Bind `bind` (port 0: any free one) and serve the vehicle there. OSError if busy."""
+    loop = asyncio.get_running_loop()
+    transport, protocol = await loop.create_datagram_endpoint(_UdpProtocol, local_addr=bind)
+    vehicle = MavlinkVehicle(sim, send=transport.sendto, now=now, gcs=gcs, video=video)
+    protocol.vehicle = vehicle
+    return UdpEndpoint(vehicle, transport, protocol)
+
+
+# ----- the command line's protocol entry (see sim_bridge.protocols) ------------------------
+
+HELP = "a MAVLink 2 vehicle over UDP (pymavlink's common dialect)"
+DEFAULT_VEHICLE_PORT = 14555
+DEFAULT_GCS = ("127.0.0.1", 14550)
+
+
+def add_arguments(group: argparse._ArgumentGroup) -> None:
+    group.add_argument(
+        "--mavlink-port",
+        type=int,
+        default=DEFAULT_VEHICLE_PORT,
+        metavar="PORT",
+        help=f"UDP port the vehicle listens on (default {DEFAULT_VEHICLE_PORT}; 0: any free)",
+    )
+    group.add_argument(
+        "--mavlink-bind",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="address the vehicle listens on (default 127.0.0.1)",
+    )
+    group.add_argument(
+        "--mavlink-gcs",
+        type=parse_address,
+        default=DEFAULT_GCS,
+        metavar="HOST:PORT",
+        help="ground-station address telemetry is sent to (default 127.0.0.1:14550); "
+        "every peer that talks to the vehicle gets it too",
+    )
+
+
+async def open_endpoint(
+    args: argparse.Namespace, sim: SimDrone, runner: Runner, video: VideoStream | None
+) -> UdpEndpoint:
+    return await open_udp(
+        sim,
+        bind=(args.mavlink_bind, args.mavlink_port),
+        gcs=args.mavlink_gcs,
+        now=runner.sync,
+        video=video,
+    )
