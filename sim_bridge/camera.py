@@ -2,7 +2,8 @@
 
 The picture is the localization core's own renderer (`render_camera_view`, the same source of
 truth as the printed sheet), seen through its `CameraModel`, from the TRUE pose including the
-tilt of an accelerating drone. Then, in the order light meets a sensor:
+tilt of an accelerating drone. Then, through the localization core's `degrade`, in the order
+light meets a sensor:
 
 1. blur (defocus, Gaussian, `sigma_px`),
 2. exposure: gain(t) = 1 + amplitude sin(2 pi t / period_s) on the grey levels,
@@ -22,6 +23,7 @@ import cv2
 import numpy as np
 
 from groundstation.localization.camera import CameraModel
+from groundstation.localization.imaging import Imperfections, degrade
 from groundstation.localization.pattern import FloorPattern
 from groundstation.localization.render import render_camera_view
 from groundstation.types import Pose
@@ -61,17 +63,15 @@ class BottomCamera:
         if p.drops.enabled and self._rng.random() < p.drops.rate:
             self.dropped += 1
             return None
-        image: np.ndarray = render_camera_view(pose, self.model, self.floor)
-        if p.blur.enabled:
-            image = np.asarray(cv2.GaussianBlur(image, (0, 0), p.blur.sigma_px), dtype=np.uint8)
         gain = 1.0
         if p.exposure.enabled:
             gain += p.exposure.amplitude * math.sin(math.tau * t_s / p.exposure.period_s)
-        if gain != 1.0 or (p.noise.enabled and p.noise.std_grey > 0):
-            work = image.astype(np.float32) * np.float32(gain)
-            if p.noise.enabled and p.noise.std_grey > 0:
-                work += self._rng.normal(0.0, p.noise.std_grey, work.shape).astype(np.float32)
-            image = np.clip(work, 0, 255).astype(np.uint8)
+        effects = Imperfections(
+            blur_sigma_px=p.blur.sigma_px if p.blur.enabled else 0.0,
+            gain=gain,
+            noise_sigma_grey=p.noise.std_grey if p.noise.enabled else 0.0,
+        )
+        image = degrade(render_camera_view(pose, self.model, self.floor), effects, self._rng)
         self.captured += 1
         return Frame(t_s, index, image)
 
