@@ -23,6 +23,9 @@ COMMANDS: dict[str, str] = {
     "localize": "groundstation.commands.localize",
     "patterns": "groundstation.commands.patterns",
     "tune": "groundstation.commands.tune",
+    "fly": "groundstation.commands.fly",
+    "watch": "groundstation.commands.watch",
+    "replay": "groundstation.commands.replay",
 }
 
 EXIT_BAD_INPUT = 2

@@ -15,7 +15,9 @@ matter; the innovation z - (p_dr(t_c) + o) corrects o with a scalar Kalman gain
     K = P / (P + R),  P <- (1 - K) P,   P grows by q * dt between fixes,
 
 where R comes from the fix's quality. sqrt(P) is the reported position uncertainty (1 sigma),
-and the estimate is `fresh` while the last fix is younger than `stale_after_s`.
+and the estimate is `fresh` while the last fix is younger than `stale_after_s`. Between
+telemetry samples the position is extrapolated with the last velocity, for at most
+`max_extrapolation_s`: a velocity that stopped arriving is not flown on for ever.
 """
 
 from __future__ import annotations
@@ -39,10 +41,11 @@ class EstimatorParams:
     history_s: float = 1.0  # how far back a delayed fix may reach
     stale_after_s: float = 0.2  # reliability plan: 3 ticks without a fix
     initial_sigma_m: float = 10.0
+    max_extrapolation_s: float = 0.2  # past the last telemetry sample, at most
 
     def __post_init__(self) -> None:
         for key in ("fix_sigma_m", "fix_yaw_sigma_rad", "drift_mps", "yaw_drift_radps",
-                    "history_s", "stale_after_s", "initial_sigma_m"):
+                    "history_s", "stale_after_s", "initial_sigma_m", "max_extrapolation_s"):
             require(getattr(self, key) > 0, key, "must be positive")
 
 
@@ -136,10 +139,11 @@ class PoseEstimator:
             return None
         x, y, yaw = self._dr[-1]
         ahead_s = max(0.0, time_s - self._times[-1])
+        moved_s = min(ahead_s, self.params.max_extrapolation_s)
         return Estimate(
             time_s=time_s,
-            x_m=x + self._offset[0] + self._v_room[0] * ahead_s,
-            y_m=y + self._offset[1] + self._v_room[1] * ahead_s,
+            x_m=x + self._offset[0] + self._v_room[0] * moved_s,
+            y_m=y + self._offset[1] + self._v_room[1] * moved_s,
             yaw_rad=wrap_angle_rad(yaw + self._offset[2]),
             vx_mps=self._v_room[0],
             vy_mps=self._v_room[1],
@@ -148,6 +152,19 @@ class PoseEstimator:
             fixes=self._fixes,
             fresh=time_s - self._last_fix_s <= self.params.stale_after_s,
         )
+
+    def pose_at(self, time_s: float) -> tuple[float, float, float] | None:
+        """(x_m, y_m, yaw_rad) at `time_s`: from the dead-reckoning history for a past time
+        (the oldest kept sample before it), extrapolated for a later one; None before a fix.
+        A range sweep or a frame is placed with the pose of when it was taken."""
+        if not self._times or self._fixes == 0 or not math.isfinite(time_s):
+            return None
+        if time_s >= self._times[-1]:
+            est = self.estimate(time_s)
+            assert est is not None
+            return est.x_m, est.y_m, est.yaw_rad
+        x, y, yaw = self._dead_reckoning_at(time_s)
+        return x + self._offset[0], y + self._offset[1], wrap_angle_rad(yaw + self._offset[2])
 
     def _append(self, time_s: float, sample: tuple[float, float, float]) -> None:
         self._times.append(time_s)

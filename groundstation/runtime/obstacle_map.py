@@ -4,8 +4,12 @@ The paper's virtual environment draws a sensed obstacle as a box and inflates it
 here each range hit is placed in the room frame from the estimated pose, counted in a grid
 cell, and a cell hit `min_hits` times becomes occupied (one stray reading does not make an
 obstacle). Occupied cells are merged into axis-aligned boxes, row runs first and then equal
-runs stacked vertically, so the planner sees a few rectangles, not hundreds of cells. Hits on
-the walls or inside obstacles already known are ignored: those are in the map already.
+runs stacked vertically, so the planner sees a few rectangles, not hundreds of cells. A box
+spans the hits its cells received, not the whole cells: a face seen at x = 2.8 m ends at
+2.8 m, not at the cell's edge 10 cm further, which would close gaps the drone fits through
+(a box is at least `min_thickness_m` thick, centred on its hits). Hits on
+the walls or on obstacles already known (within `known_margin_m` of them, which absorbs the
+range quantisation and the pose error) are ignored: those are in the map already.
 """
 
 from __future__ import annotations
@@ -17,18 +21,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from groundstation.config import require
+from groundstation.planning.geometry import BoxLike, box_distance, boxes_array
 
 
 @dataclass(frozen=True, slots=True)
 class ObstacleMapParams:
     cell_m: float = 0.1
     min_hits: int = 3
-    wall_margin_m: float = 0.1  # hits this close to a wall are the wall
+    known_margin_m: float = 0.1  # hits this close to a wall or a known obstacle are it
+    min_thickness_m: float = 0.02  # a box of hits on one face is at least this thick
 
     def __post_init__(self) -> None:
         require(self.cell_m > 0, "cell_m", "must be positive")
+        require(self.min_thickness_m > 0, "min_thickness_m", "must be positive")
         require(self.min_hits >= 1, "min_hits", "must be at least 1")
-        require(self.wall_margin_m >= 0, "wall_margin_m", "must not be negative")
+        require(self.known_margin_m >= 0, "known_margin_m", "must not be negative")
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,15 +55,19 @@ class Box:
 class ObstacleMap:
     """Accumulate range hits over a room; `boxes()` gives the sensed obstacles."""
 
-    def __init__(self, room: Box, known: Sequence[Box], params: ObstacleMapParams | None = None,
+    def __init__(self, room: Box, known: Sequence[BoxLike], params: ObstacleMapParams | None = None,
                  ) -> None:
         self.params = params or ObstacleMapParams()
         self.room = room
         self.known = tuple(known)
+        self._known_boxes = boxes_array(self.known)
         cell = self.params.cell_m
         self._shape = (math.ceil(room.width_m / cell), math.ceil(room.depth_m / cell))
         self._hits = np.zeros(self._shape, dtype=np.int32)
         self._occupied = np.zeros(self._shape, dtype=bool)
+        # The extent of the hits each cell received: lower (x, y) and upper (x, y).
+        self._low = np.full((*self._shape, 2), np.inf)
+        self._high = np.full((*self._shape, 2), -np.inf)
         self.ignored = 0  # hits on walls, known obstacles or non-finite
 
     def add_scan(self, x_m: float, y_m: float, yaw_rad: float,
@@ -78,14 +89,15 @@ class ObstacleMap:
             i = int((hx - self.room.x_m) / self.params.cell_m)
             j = int((hy - self.room.y_m) / self.params.cell_m)
             self._hits[i, j] += 1
+            self._low[i, j] = np.minimum(self._low[i, j], (hx, hy))
+            self._high[i, j] = np.maximum(self._high[i, j], (hx, hy))
             if not self._occupied[i, j] and self._hits[i, j] >= self.params.min_hits:
                 self._occupied[i, j] = True
                 grew = True
         return grew
 
     def boxes(self) -> list[Box]:
-        """The occupied cells merged into rectangles."""
-        cell = self.params.cell_m
+        """The occupied cells merged into rectangles spanning their hits."""
         runs: dict[tuple[int, int], list[int]] = {}  # (i_start, i_end) -> rows j, in order
         for j in range(self._shape[1]):
             column = self._occupied[:, j]
@@ -103,13 +115,24 @@ class ObstacleMap:
             breaks = [k for k in range(1, len(rows)) if rows[k] != rows[k - 1] + 1]
             for first, last in zip([0, *breaks], [*breaks, len(rows)], strict=True):
                 j0, j1 = rows[first], rows[last - 1] + 1
-                boxes.append(Box(self.room.x_m + i0 * cell, self.room.y_m + j0 * cell,
-                                 (i1 - i0) * cell, (j1 - j0) * cell))
+                low = self._low[i0:i1, j0:j1].reshape(-1, 2).min(axis=0)
+                high = self._high[i0:i1, j0:j1].reshape(-1, 2).max(axis=0)
+                boxes.append(self._box(low, high))
         return sorted(boxes, key=lambda b: (b.x_m, b.y_m))
 
+    def _box(self, low: np.ndarray, high: np.ndarray) -> Box:
+        """The box from `low` to `high`, grown about its centre to the least thickness."""
+        size = np.maximum(high - low, self.params.min_thickness_m)
+        corner = (low + high) / 2 - size / 2
+        return Box(float(corner[0]), float(corner[1]), float(size[0]), float(size[1]))
+
     def _is_known(self, x_m: float, y_m: float) -> bool:
-        margin = self.params.wall_margin_m
+        margin = self.params.known_margin_m
         r = self.room
         inside = (r.x_m + margin < x_m < r.x_m + r.width_m - margin
                   and r.y_m + margin < y_m < r.y_m + r.depth_m - margin)
-        return not inside or any(box.contains(x_m, y_m) for box in self.known)
+        if not inside:
+            return True
+        if len(self._known_boxes) == 0:
+            return False
+        return bool(box_distance(np.array([[x_m, y_m]]), self._known_boxes).min() <= margin)

@@ -8,7 +8,7 @@
 | after a loss of 1 s or more   |                  | resume only after 5 good fixes in a row |
 | stale telemetry               | 3 periods        | STALE: no new motion commands (HOLD)    |
 |                               | 1 s / 5 s        | HOVER / LAND (latched)                  |
-| no progress or no path        | < 5 cm in 2 s    | NO_PATH: HOVER                          |
+| no progress along the path    | < 5 cm in 2 s    | HOVER (the mission reports NO_PATH)     |
 | pose outside the geofence     | at once / 0.5 s  | HOVER / LAND (latched)                  |
 
 Actions are ordered NONE < HOLD < HOVER < LAND; the strongest one that applies wins, and a
@@ -34,24 +34,26 @@ class Action(enum.IntEnum):
 
 @dataclass(frozen=True, slots=True)
 class SafetyParams:
-    fix_hold_after_s: float = 0.2
-    fix_hover_after_s: float = 1.0
-    fix_land_after_s: float = 5.0
-    fixes_to_resume: int = 5
-    telemetry_period_s: float = 1 / 30
-    telemetry_stale_periods: int = 3
+    """The thresholds of the reliability plan's rules (configs/default.toml explains each)."""
+
+    fix_hold_after_s: float = 0.2  # no tile fix: HOLD
+    fix_hover_after_s: float = 1.0  # ... HOVER
+    fix_land_after_s: float = 5.0  # ... LAND
+    fixes_to_resume: int = 5  # good fixes in a row after a long loss
+    telemetry_rate_hz: float = 30.0  # the rate the link delivers telemetry at
+    telemetry_stale_periods: int = 3  # STALE (HOLD) after this many periods
     telemetry_hover_after_s: float = 1.0
     telemetry_land_after_s: float = 5.0
-    progress_window_s: float = 2.0
-    progress_min_m: float = 0.05
-    geofence_margin_m: float = 0.1
-    breach_land_after_s: float = 0.5
+    progress_window_s: float = 2.0  # progress along the path is judged over this
+    progress_min_m: float = 0.05  # ... and must be at least this
+    geofence_margin_m: float = 0.1  # the fence: the room shrunk by this
+    breach_land_after_s: float = 0.5  # outside the fence: HOVER, LAND after this
 
     def __post_init__(self) -> None:
         require(0 < self.fix_hold_after_s < self.fix_hover_after_s < self.fix_land_after_s,
                 "fix_hold_after_s", "need 0 < fix_hold < fix_hover < fix_land (_after_s)")
         require(self.fixes_to_resume >= 1, "fixes_to_resume", "must be at least 1")
-        require(self.telemetry_period_s > 0, "telemetry_period_s", "must be positive")
+        require(self.telemetry_rate_hz > 0, "telemetry_rate_hz", "must be positive")
         require(self.telemetry_stale_periods >= 1, "telemetry_stale_periods", "must be at least 1")
         require(self.telemetry_hover_after_s < self.telemetry_land_after_s,
                 "telemetry_hover_after_s", "must be less than telemetry_land_after_s")
@@ -95,7 +97,6 @@ class SafetySupervisor:
         self._localization_lost = False  # a loss long enough to need fixes_to_resume
         self._breach_since_s: float | None = None
         self._progress: deque[tuple[float, float]] = deque()
-        self._no_path = False
         self._land_reason: str | None = None
 
     def observe_fix(self, time_s: float, ok: bool) -> None:
@@ -120,10 +121,6 @@ class SafetySupervisor:
         """A new path (or a hover by design) starts a new progress window."""
         self._progress.clear()
 
-    def set_no_path(self, no_path: bool) -> None:
-        self._no_path = no_path
-        self.reset_progress()
-
     def assess(self, now_s: float, x_m: float, y_m: float, *, moving: bool) -> Verdict:
         """The action for this tick; `moving` is whether the mission wants the drone to move."""
         p = self.params
@@ -141,6 +138,7 @@ class SafetySupervisor:
             self._good_fixes_in_row = 0
         if fix_age_s >= p.fix_land_after_s:
             self._latch_land("localization_lost")
+            reasons.append("localization_lost")
         elif fix_age_s >= p.fix_hover_after_s:
             escalate(Action.HOVER, "localization_lost")
         elif fix_age_s >= p.fix_hold_after_s:
@@ -149,14 +147,13 @@ class SafetySupervisor:
         telemetry_age_s = now_s - self._last_telemetry_s
         if telemetry_age_s >= p.telemetry_land_after_s:
             self._latch_land("telemetry_lost")
+            reasons.append("telemetry_lost")
         elif telemetry_age_s >= p.telemetry_hover_after_s:
             escalate(Action.HOVER, "telemetry_lost")
-        elif telemetry_age_s >= p.telemetry_stale_periods * p.telemetry_period_s:
+        elif telemetry_age_s >= p.telemetry_stale_periods / p.telemetry_rate_hz:
             escalate(Action.HOLD, "telemetry_stale")
 
-        if self._no_path:
-            escalate(Action.HOVER, "no_path")
-        elif moving and self._stalled(now_s):
+        if moving and self._stalled(now_s):
             escalate(Action.HOVER, "no_progress")
 
         if math.isfinite(x_m) and math.isfinite(y_m) and self.fence.contains(x_m, y_m):
@@ -166,11 +163,13 @@ class SafetySupervisor:
                 self._breach_since_s = now_s
             if now_s - self._breach_since_s >= p.breach_land_after_s:
                 self._latch_land("geofence_breach")
+                reasons.append("geofence_breach")
             else:
                 escalate(Action.HOVER, "geofence_breach")
 
         if self._land_reason is not None:
-            return Verdict(Action.LAND, (self._land_reason, *reasons))
+            others = tuple(r for r in dict.fromkeys(reasons) if r != self._land_reason)
+            return Verdict(Action.LAND, (self._land_reason, *others))
         return Verdict(action, tuple(reasons))
 
     def _latch_land(self, reason: str) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from groundstation.runtime.estimator import EstimatorParams, PoseEstimator
 
@@ -89,3 +90,31 @@ def test_non_finite_and_out_of_order_inputs_are_dropped_and_counted() -> None:
     assert est is not None
     assert (est.x_m, est.y_m) == (1.0, 2.0)
     assert all(math.isfinite(v) for v in (est.x_m, est.y_m, est.yaw_rad, est.sigma_m))
+
+
+def test_pose_at_a_past_time_comes_from_the_history() -> None:
+    estimator = PoseEstimator()
+    assert estimator.pose_at(0.0) is None
+    for k in range(31):  # 0.5 m/s forward along +x for 0.5 s
+        estimator.on_telemetry(k / 60, 0.5, 0.0, 0.0)
+    assert estimator.on_fix(0.0, 1.0, 2.0, 0.0)
+    past = estimator.pose_at(0.25)
+    assert past is not None
+    # Trapezoids from rest: the first interval counts half its speed.
+    assert past == pytest.approx((1.0 + 0.5 * 0.25 - 0.5 / 120, 2.0, 0.0), abs=1e-9)
+    now = estimator.estimate(0.5)
+    assert now is not None and estimator.pose_at(0.5) == pytest.approx(
+        (now.x_m, now.y_m, now.yaw_rad))
+    assert estimator.pose_at(math.nan) is None
+
+
+def test_a_velocity_that_stopped_arriving_is_not_flown_on_for_ever() -> None:
+    estimator = PoseEstimator(EstimatorParams(max_extrapolation_s=0.2))
+    for k in range(31):
+        estimator.on_telemetry(k / 60, 0.5, 0.0, 0.0)
+    estimator.on_fix(0.5, 0.0, 0.0, 0.0)
+    soon, later = estimator.estimate(0.6), estimator.estimate(3.0)
+    assert soon is not None and later is not None
+    assert soon.x_m == pytest.approx(0.05, abs=1e-9)
+    assert later.x_m == pytest.approx(0.1, abs=1e-9)  # 0.2 s of extrapolation at most
+    assert later.sigma_m > soon.sigma_m  # while the uncertainty keeps growing

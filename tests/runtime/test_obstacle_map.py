@@ -31,8 +31,10 @@ def test_a_seen_face_becomes_one_box_after_enough_hits() -> None:
     boxes = omap.boxes()
     assert len(boxes) == 1
     box = boxes[0]
-    assert math.isclose(box.x_m, 2.0) and math.isclose(box.width_m, 0.1)
-    assert math.isclose(box.y_m, 1.5) and math.isclose(box.y_m + box.depth_m, 2.0)
+    # The box spans the hits (the face at x = 2.05 m), not the cells (2.0 .. 2.1 m), and
+    # is the least thickness thick, centred on them.
+    assert math.isclose(box.x_m, 2.04) and math.isclose(box.width_m, 0.02)
+    assert math.isclose(box.y_m, 1.55) and math.isclose(box.y_m + box.depth_m, 1.95)
     assert not omap.add_scan(*pose, 0.0, hits)  # nothing new
 
 
@@ -65,6 +67,19 @@ def test_an_l_shape_is_merged_into_few_boxes() -> None:
             for x, y in points]
     omap.add_scan(*pose, 0.0, hits)
     boxes = omap.boxes()
-    covered = sum(round(b.width_m * b.depth_m / 0.01) for b in boxes)
-    assert covered == 9
     assert len(boxes) == 2
+    for x, y in points:  # every hit is in a box (to rounding)
+        assert any(b.x_m - 1e-9 <= x <= b.x_m + b.width_m + 1e-9
+                   and b.y_m - 1e-9 <= y <= b.y_m + b.depth_m + 1e-9 for b in boxes)
+
+
+def test_hits_just_off_a_known_obstacle_are_that_obstacle() -> None:
+    known = Box(2.4, 0.4, 0.5, 0.6)
+    omap = ObstacleMap(ROOM, known=[known], params=ObstacleMapParams(min_hits=1,
+                                                                    known_margin_m=0.1))
+    pose = (1.5, 0.7)
+    # A face a centimetre short of the known box (range quantisation, pose error) ...
+    assert not omap.add_scan(*pose, 0.0, face_hits(2.39, 0.5, 0.9, pose, n=5))
+    # ... is the known box; one 20 cm short is something else.
+    assert omap.add_scan(*pose, 0.0, face_hits(2.2, 0.5, 0.9, pose, n=5))
+    assert omap.ignored == 5

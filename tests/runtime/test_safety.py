@@ -79,7 +79,7 @@ def test_short_loss_resumes_on_the_first_fix() -> None:
 
 
 def test_stale_telemetry() -> None:
-    params = SafetyParams(telemetry_period_s=1 / 30)
+    params = SafetyParams(telemetry_rate_hz=30.0)
     sup = SafetySupervisor(params, FENCE, start_s=0.0)
     run(sup, 1.0, fixes=True)
     trace = run(sup, 7.0, fixes=True, telemetry=False, start_s=1.0)
@@ -89,14 +89,19 @@ def test_stale_telemetry() -> None:
     assert first_time(trace, Action.LAND) == pytest.approx(6.0, abs=TICK_S)
 
 
-def test_no_progress_hovers_and_no_path_hovers() -> None:
+def test_no_progress_hovers_and_is_not_watched_while_not_moving() -> None:
     sup = SafetySupervisor(SafetyParams(), FENCE, start_s=0.0)
     trace = run(sup, 3.0, fixes=True, speed_mps=0.01)  # 2 cm in 2 s
     # Watched for a whole window from the first progress sample, one tick in.
     assert first_time(trace, Action.HOVER) == pytest.approx(2.0 + TICK_S, abs=TICK_S)
     assert "no_progress" in trace[-1][2]
-    sup.set_no_path(True)
-    assert sup.assess(3.1, 1.0, 1.0, moving=False).reasons == ("no_path",)
+    assert sup.assess(3.1, 1.0, 1.0, moving=False).action is Action.NONE
+    sup.reset_progress()  # a new path: a new window, watched from its first sample
+    for t in (3.1, 3.2):
+        sup.observe_fix(t, ok=True)
+        sup.observe_telemetry(t)
+        sup.observe_progress(t, 1.0)
+    assert sup.assess(3.2, 1.0, 1.0, moving=True).action is Action.NONE
 
 
 def test_geofence_breach_hovers_at_once_and_lands_soon() -> None:

@@ -1,0 +1,299 @@
+"""`groundstation fly`: fly a scenario's mission, against the emulator or a MAVLink vehicle.
+
+    groundstation fly [--scenario FILE] [--link URI] [--fast] [--json] [--out DIR]
+                      [--config FILE] [--zenoh-listen ENDPOINT] [--no-zenoh] [--seed N]
+
+Without `--link` (or with `--link sim://`) the emulator runs in this process: in real time
+its own MAVLink endpoint and MJPEG camera serve on free 127.0.0.1 ports and the ground
+station's MAVLink adapter talks to them over real UDP, so a user can watch over zenoh;
+`--fast` flies it in lockstep instead, without sockets, as fast as the machine allows, the
+same flight for the same seed. `--link mavlink+udp://HOST:PORT` flies a MAVLink vehicle or
+a separately started `python -m sim_bridge` (listen on HOST:PORT, the default, or
+`?mode=connect` to send to it; docs/link.md); `--link ardrone://HOST` an AR.Drone 2.0.
+
+While flying, one status line on stderr (in place on a terminal, a line every few seconds
+otherwise); at the end the summary, or with `--json` one JSON object (docs/runtime.md). The
+flight log, the .tlog of a MAVLink link and the Fig. 14-like plot go to `--out DIR` (default
+a fresh folder under `[runtime.log] directory`). The exit status is 0 whatever the outcome
+(not reaching the goal is a result); a bad file or argument, or a drone that cannot be
+reached within the connect timeout, exits 2 with one line saying why.
+
+This is the one module of the ground station that imports `sim_bridge`, lazily, in
+`_emulator`, and it registers `sim://` in the link registry itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import datetime
+import json
+import math
+import sys
+import time
+from collections.abc import AsyncIterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, TextIO
+
+import groundstation
+from groundstation.bus.zenoh_bus import BusParams, ZenohBus
+from groundstation.errors import ConfigError, InputError
+from groundstation.link.latest import EventLoopClock
+from groundstation.link.mavlink_udp import SCHEME as MAVLINK_SCHEME
+from groundstation.link.mavlink_udp import MavlinkParams, MavlinkUdpLink
+from groundstation.link.registry import LinkRegistry
+from groundstation.plots.flight import save_flight_png
+from groundstation.ports import Bus, Clock, DroneLink
+from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
+from groundstation.runtime.flight_loop import FlightRuntime, TickView, tile_localizer
+from groundstation.runtime.records import truth_records
+from groundstation.runtime.setup import FlightSetup, load_setup
+from groundstation.runtime.summary import format_summary, summarize
+
+HELP = ("fly a scenario's mission: the in-process emulator by default, a MAVLink vehicle or "
+        "an AR.Drone 2.0")
+DEFAULT_SCENARIO = Path("configs") / "fig14_room.toml"
+SIM_URI = "sim://"
+LOG_NAME, TLOG_NAME, PLOT_NAME = "flight.jsonl", "flight.tlog", "flight.png"
+BUS_OPEN_TIMEOUT_S = 10.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", type=Path, metavar="FILE",
+                        help=f"scenario file (default {DEFAULT_SCENARIO}, looked up in the "
+                        "working directory, then in the checkout the package runs from)")
+    parser.add_argument("--link", metavar="URI",
+                        help="drone link: sim:// (the default: the in-process emulator), "
+                        "mavlink+udp://HOST:PORT[?mode=connect&...] or ardrone://HOST "
+                        "(docs/link.md, docs/ardrone.md)")
+    parser.add_argument("--fast", action="store_true",
+                        help="fly the in-process emulator in lockstep, faster than real time")
+    parser.add_argument("--json", action="store_true",
+                        help="print the summary as one JSON object")
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="folder for the flight log, .tlog and plot (default: a fresh "
+                        "folder under [runtime.log] directory, ./flights)")
+    parser.add_argument("--config", type=Path, metavar="FILE",
+                        help="a TOML file whose tables replace the built-in defaults (the "
+                        "scenario's own tables still override it)")
+    parser.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT",
+                        help="zenoh endpoint to listen on (repeatable; default "
+                        "[runtime.zenoh] listen, tcp/127.0.0.1:7447)")
+    parser.add_argument("--no-zenoh", action="store_true", help="publish nothing on zenoh")
+    parser.add_argument("--seed", type=int, metavar="N",
+                        help="the emulator's random seed (default: the scenario's [sim] seed)")
+
+
+def run(args: argparse.Namespace) -> int:
+    uri = args.link or SIM_URI
+    if args.fast and uri != SIM_URI:
+        raise InputError("--fast flies the in-process emulator (sim://) only")
+    if args.seed is not None and (args.seed < 0 or uri != SIM_URI):
+        raise InputError("--seed takes a non-negative number and applies to sim:// only")
+    setup = load_setup(_scenario_path(args.scenario), args.config)
+    bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen)
+    out = args.out if args.out is not None else _fresh_folder(setup)
+    summary = asyncio.run(_fly(setup, uri, out, bus=bus, fast=args.fast, seed=args.seed,
+                               status=StatusLine(sys.stderr)))
+    print(json.dumps(summary) if args.json else format_summary(summary), flush=True)
+    return 0
+
+
+def _scenario_path(given: Path | None) -> Path:
+    if given is not None:
+        return given
+    checkout = Path(groundstation.__file__).resolve().parent.parent
+    for candidate in (Path.cwd() / DEFAULT_SCENARIO, checkout / DEFAULT_SCENARIO):
+        if candidate.is_file():
+            return candidate
+    raise InputError(f"no default scenario {DEFAULT_SCENARIO} in {Path.cwd()} or {checkout}; "
+                     "give --scenario FILE")
+
+
+def _bus_params(setup: FlightSetup, listen: list[str] | None) -> BusParams:
+    params = setup.runtime.zenoh
+    if not listen:
+        return params
+    try:
+        return replace(params, listen=tuple(listen))
+    except ValueError as exc:  # FieldError: a malformed endpoint
+        raise InputError(f"--zenoh-listen: {exc}") from None
+
+
+def _fresh_folder(setup: FlightSetup) -> Path:
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path(setup.runtime.log.directory) / f"{stamp}-{setup.scenario.name}"
+    folder, n = base, 1
+    while folder.exists():
+        n += 1
+        folder = base.with_name(f"{base.name}-{n}")
+    return folder
+
+
+@dataclass
+class _Emulated:
+    """The in-process emulator: its link and clock, and how to read its truth."""
+
+    emulator: Any  # sim_bridge.inprocess_link.LockstepEmulator | RealtimeEmulator
+    link: DroneLink
+    clock: Clock
+
+
+@contextlib.asynccontextmanager
+async def _emulator(setup: FlightSetup, *, fast: bool, seed: int | None,
+                    mavlink: MavlinkParams, tlog: Path | None) -> AsyncIterator[_Emulated]:
+    """Assemble `sim://`: the emulator in this process (imported only here)."""
+    from groundstation.link.loopback import LoopbackParams
+    from sim_bridge.config import sim_config_from_scenario
+    from sim_bridge.inprocess_link import LockstepEmulator, RealtimeEmulator
+
+    config = sim_config_from_scenario(setup.scenario)
+    if fast:
+        lockstep = LockstepEmulator(setup.scenario, config, seed=seed, link_params=LoopbackParams(
+            connect_timeout_s=setup.runtime.connect_timeout_s,
+            link_loss_s=setup.runtime.link_loss_s))
+        async with lockstep:
+            yield _Emulated(lockstep, lockstep.link, lockstep.clock)
+        return
+    realtime = RealtimeEmulator(setup.scenario, config, seed=seed)
+    async with realtime:
+        yield _Emulated(realtime, MavlinkUdpLink.from_uri(realtime.uri, mavlink, tlog_path=tlog),
+                        EventLoopClock())
+
+
+async def _fly(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None, fast: bool,
+               seed: int | None, status: StatusLine | None) -> dict[str, Any]:
+    """Fly, write the log, the truth (emulator) and the plot; return the summary."""
+    runtime = setup.runtime
+    out.mkdir(parents=True, exist_ok=True)
+    log_path, plot_path = out / LOG_NAME, out / PLOT_NAME
+    tlog = out / TLOG_NAME if runtime.log.tlog and not fast else None  # MAVLink links only
+    mavlink = MavlinkParams(connect_timeout_s=runtime.connect_timeout_s,
+                            link_loss_s=runtime.link_loss_s,
+                            takeoff_altitude_m=setup.scenario.mission.altitude_m)
+    writer = FlightLogWriter(log_path)
+    try:
+        async with contextlib.AsyncExitStack() as stack:
+            zenoh_bus: Bus | None = None
+            if bus is not None:
+                try:
+                    async with asyncio.timeout(BUS_OPEN_TIMEOUT_S):
+                        zenoh_bus = await stack.enter_async_context(ZenohBus(bus))
+                except TimeoutError:
+                    raise ConfigError(f"zenoh: no session within {BUS_OPEN_TIMEOUT_S:g} s "
+                                      f"(listen {', '.join(bus.listen)})") from None
+            registry = LinkRegistry()
+            registry.register(MAVLINK_SCHEME,
+                              lambda u: MavlinkUdpLink.from_uri(u, mavlink, tlog_path=tlog))
+            registry.register("ardrone", lambda u: _ardrone(u, runtime.connect_timeout_s))
+            emulated: _Emulated | None = None
+            clock: Clock = EventLoopClock()
+            if uri.split("://", 1)[0] == "sim":
+                if uri != SIM_URI:
+                    raise InputError(f"{uri!r}: sim:// takes no host or options "
+                                     "(see --fast and --seed)")
+                emulated = await stack.enter_async_context(
+                    _emulator(setup, fast=fast, seed=seed, mavlink=mavlink, tlog=tlog))
+                emulated_link = emulated.link
+                registry.register("sim", lambda _uri: emulated_link)
+                clock = emulated.clock
+            flight = FlightRuntime(
+                setup.scenario, link=registry.create(uri), clock=clock,
+                localize=tile_localizer(setup.localizer()), params=runtime,
+                control=setup.control, plant=setup.plant, planner=setup.planner, bus=zenoh_bus,
+                log_writer=writer, inline_localization=True if fast else None,
+                header={"link": uri, "mode": "lockstep" if fast else "realtime",
+                        "seed": None if emulated is None else emulated.emulator.sim.seed,
+                        "tlog": None if tlog is None else str(tlog)},
+                on_tick=status.show if status is not None else None)
+            try:
+                mission = await flight.run()
+            finally:
+                if status is not None:
+                    status.close()
+            if emulated is not None:
+                _write_truth(writer, emulated.emulator, mission.start_s)
+    except BaseException:
+        writer.close()
+        if writer.records == 0:  # never connected: leave no empty files behind
+            for path in (log_path, tlog):
+                if path is not None:
+                    path.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+    writer.flush(time.monotonic())
+    records = list(read_flight_log(log_path))
+    save_flight_png(plot_path, records)
+    summary = summarize(records, log=str(log_path), plot=str(plot_path))
+    writer.append({"kind": "summary", "t_s": records[-1]["t_s"], **summary}, time.monotonic())
+    writer.close()
+    return summary
+
+
+def _ardrone(uri: str, connect_timeout_s: float) -> DroneLink:
+    """An AR.Drone 2.0 link (imported when asked for: its video decoder is heavy)."""
+    from groundstation.link.ardrone_udp import ArdroneParams, ArdroneUdpLink
+
+    return ArdroneUdpLink.from_uri(uri, ArdroneParams(connect_timeout_s=connect_timeout_s))
+
+
+def _write_truth(writer: FlightLogWriter, emulator: Any, start_s: float) -> None:
+    """The emulator's true trajectory and score, on the flight's time axis."""
+    sim = emulator.sim
+    now = time.monotonic()
+    for record in truth_records(sim.trajectory(),
+                                lambda t: float(emulator.runtime_time_s(t)) - start_s,
+                                sim.score(), sim.time_s):
+        writer.append(record, now)
+
+
+class StatusLine:
+    """One live line: phase, position, distance to goal, path error, tick figures."""
+
+    TTY_PERIOD_S = 0.25
+    PLAIN_PERIOD_S = 5.0
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+        self._tty = stream.isatty()
+        self._next_s = 0.0
+        self._phase = ""
+        self._width = 0
+
+    def show(self, view: TickView) -> None:
+        now = time.monotonic()
+        changed = view.phase != self._phase
+        if not changed and now < self._next_s:
+            return
+        self._phase = view.phase
+        self._next_s = now + (self.TTY_PERIOD_S if self._tty else self.PLAIN_PERIOD_S)
+        line = self.line(view)
+        if self._tty:
+            self._stream.write("\r" + line.ljust(self._width))
+            self._width = len(line)
+        else:
+            self._stream.write(line + "\n")
+        self._stream.flush()
+
+    @staticmethod
+    def line(view: TickView) -> str:
+        e = view.estimate
+        where = "x -- y --" if e is None else f"x {e.x_m:5.2f} y {e.y_m:5.2f}"
+        z = "--" if view.altitude_m is None else f"{view.altitude_m:4.2f}"
+        goal = ("--" if e is None else
+                f"{math.hypot(e.x_m - view.goal[0], e.y_m - view.goal[1]):4.2f} m")
+        error = "--" if view.path_error_m is None else f"{view.path_error_m * 100:4.1f} cm"
+        f = view.figures
+        safety = "" if view.action == "none" else f" [{view.action}: {', '.join(view.reasons)}]"
+        return (f"t {view.t_s:6.1f} s {view.phase:<8}{safety} {where} z {z} m | goal {goal} | "
+                f"path error {error} | ticks {f.count} overruns {f.overruns} "
+                f"p99 {f.compute_ms_p99:.1f} ms")
+
+    def close(self) -> None:
+        if self._tty and self._width:
+            self._stream.write("\n")
+            self._stream.flush()
+

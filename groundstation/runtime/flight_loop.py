@@ -1,0 +1,466 @@
+"""The flight runtime: the 15 Hz control tick on absolute deadlines, driving the pure `Mission`.
+
+    async with FlightRuntime(...) as runtime: ...      # or: mission = await runtime.run()
+
+`run()` connects the link (its own connect timeout, and a wall-clock bound around it), then
+one `asyncio.TaskGroup` owns every task:
+
+- pumps: `link.telemetry()`, `link.frames()`, `link.ranges()` into bounded mailboxes
+  (telemetry and ranges drop-oldest, frames latest-value; all counted);
+- the localization worker (real time, `localization = "thread"`): the newest frame is read
+  in a worker thread (`asyncio.to_thread`), so a slow frame never delays a tick; in lockstep
+  (`"inline"`) the tick reads it itself, so results do not depend on thread timing;
+- the link requests the mission asks for (take-off, land), each bounded by its timeout;
+- the control tick itself: deadline k = t0 + k T on the `Clock` (never `sleep(T)`, so errors
+  never add up); a tick that ends after the next deadline is an overrun, and deadlines
+  already past are skipped rather than run in a burst. Each tick gathers what arrived,
+  steps the mission, sends its command, starts its request, publishes on the bus (state
+  every tick, path and obstacles on change, events) and appends to the flight log.
+
+Stopping is deterministic: when the mission is done the pumps are cancelled and awaited.
+On any exception while the drone may be in the air, the runtime sends HOVER and then asks
+the link to land before re-raising, so the drone is never left on its last command.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import logging
+import math
+import time
+from collections import deque
+from collections.abc import AsyncIterator, Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from groundstation.bus import schema
+from groundstation.control.params import ControlParams
+from groundstation.control.plant import PlantParams
+from groundstation.errors import GroundstationError, LinkTimeoutError
+from groundstation.localization.localizer import Fix, Localizer
+from groundstation.planning import PlannerParams
+from groundstation.ports import Bus, Clock, CommandInbox, DroneLink
+from groundstation.runtime.estimator import Estimate
+from groundstation.runtime.flight_log import FlightLogWriter
+from groundstation.runtime.mailbox import Mailbox
+from groundstation.runtime.mission import Mission
+from groundstation.runtime.params import RuntimeParams
+from groundstation.runtime.records import (
+    LOG_SCHEMA,
+    event_record,
+    obstacles_record,
+    path_record,
+    scenario_snapshot,
+)
+from groundstation.runtime.tick_io import (
+    ActionResult,
+    FixReport,
+    Phase,
+    Request,
+    TickInputs,
+    TickOutput,
+)
+from groundstation.runtime.tick_stats import TickStats
+from groundstation.scenario import Scenario
+from groundstation.types import (
+    HOVER,
+    CameraFrame,
+    OperatorCommand,
+    RangeReading,
+    Telemetry,
+)
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+Localize = Callable[[CameraFrame, Telemetry | None], Fix | None]
+"""Reads one camera frame (with the telemetry nearest its capture) into a tile fix, or None."""
+
+WALL_GRACE_S = 2.0  # a link call gets its own timeout plus this, on the wall clock
+TELEMETRY_HISTORY = 64  # samples kept to find the attitude at a frame's capture
+
+
+def tile_localizer(localizer: Localizer) -> Localize:
+    """`Localizer.locate` as a `Localize`: the altitude, roll and pitch from telemetry. An
+    altitude below the lowest the detector reads at (on the floor, taking off) is not given:
+    the tiles' apparent size then sets the scale."""
+    lowest_m = localizer.params.min_altitude_m
+
+    def locate(frame: CameraFrame, telemetry: Telemetry | None) -> Fix | None:
+        if telemetry is None:
+            return localizer.locate(frame.image)
+        altitude = telemetry.altitude_m if telemetry.altitude_m >= lowest_m else None
+        return localizer.locate(frame.image, altitude_m=altitude,
+                                roll_rad=telemetry.roll_rad, pitch_rad=telemetry.pitch_rad)
+
+    return locate
+
+
+@dataclass(frozen=True, slots=True)
+class TickView:
+    """What one tick looked like, for a live display."""
+
+    t_s: float
+    phase: str
+    action: str
+    reasons: tuple[str, ...]
+    estimate: Estimate | None
+    altitude_m: float | None
+    goal: tuple[float, float]
+    path_error_m: float | None
+    figures: schema.TickFigures
+
+
+class FlightRuntime:
+    """One flight of `scenario` over `link`, ticking on `clock`."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        link: DroneLink,
+        clock: Clock,
+        localize: Localize,
+        params: RuntimeParams,
+        control: ControlParams,
+        plant: PlantParams,
+        planner: PlannerParams,
+        bus: Bus | None = None,
+        log_writer: FlightLogWriter | None = None,
+        inline_localization: bool | None = None,
+        header: Mapping[str, object] | None = None,
+        on_tick: Callable[[TickView], None] | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.link = link
+        self.clock = clock
+        self.params = params
+        self.control = control
+        self.plant = plant
+        self.planner = planner
+        self.bus = bus
+        self.log_writer = log_writer
+        self._localize = localize
+        self._inline = (params.localization == "inline" if inline_localization is None
+                        else inline_localization)
+        self._header = dict(header or {})
+        self._on_tick = on_tick
+        self.period_s = control.loop_period_s
+        self.stats = TickStats()
+        self.mission: Mission | None = None
+        self._telemetry: Mailbox[Telemetry] = Mailbox("telemetry", params.telemetry_buffer)
+        self._frames: Mailbox[CameraFrame] = Mailbox("frames", 1)
+        self._ranges: Mailbox[RangeReading] = Mailbox("ranges", params.range_buffer)
+        self._fixes: Mailbox[FixReport] = Mailbox("fixes", 4)
+        self._history: deque[Telemetry] = deque(maxlen=TELEMETRY_HISTORY)
+        self._inbox: CommandInbox | None = None
+        self._action: asyncio.Task[None] | None = None
+        self._results: list[ActionResult] = []
+        self._obstacle_revision = 0
+        self.localization_errors = 0
+        self.skipped_ticks = 0
+        self.link_counters: Mapping[str, int] = {}
+
+    # ---- the whole flight -----------------------------------------------------------------
+
+    async def run(self) -> Mission:
+        """Connect, fly the mission to its end, disconnect. Returns the finished mission."""
+        async with contextlib.AsyncExitStack() as stack:
+            wall_s = self.params.connect_timeout_s + WALL_GRACE_S
+            try:
+                async with asyncio.timeout(wall_s):
+                    await stack.enter_async_context(self.link)
+            except LinkTimeoutError:
+                raise  # the link's own, which says what it heard
+            except TimeoutError:
+                raise LinkTimeoutError(f"no drone connected within {wall_s:g} s") from None
+            mission = Mission(self.scenario, self.params, self.control, self.plant,
+                              self.planner, start_s=self.clock.now_s())
+            self.mission = mission
+            self._write(self._header_record(), force=True)
+            if self.bus is not None:
+                self._inbox = self.bus.serve_commands(self.params.vehicle, mission.goal_problem)
+            try:
+                await self._fly(mission)
+            except BaseException as exc:
+                await self._make_safe(mission, "interrupted" if isinstance(
+                    exc, asyncio.CancelledError | KeyboardInterrupt) else "failed")
+                if isinstance(exc, BaseExceptionGroup) and len(exc.exceptions) == 1:
+                    raise exc.exceptions[0] from None  # one failure: say which, plainly
+                raise
+            finally:
+                self.link_counters = dict(self.link.counters)
+                self._write(self._end_record(mission), force=True)
+        return mission
+
+    async def _fly(self, mission: Mission) -> None:
+        async with asyncio.TaskGroup() as group:
+            pumps = [
+                group.create_task(self._pump(self.link.telemetry(), self._telemetry,
+                                             self._history.append), name="telemetry"),
+                group.create_task(self._pump(self.link.frames(), self._frames), name="frames"),
+                group.create_task(self._pump(self.link.ranges(), self._ranges), name="ranges"),
+            ]
+            if not self._inline:
+                pumps.append(group.create_task(self._localization_worker(), name="localize"))
+            await self._tick_loop(mission, group)
+            for task in [*pumps, *([self._action] if self._action is not None else [])]:
+                task.cancel()
+
+    async def _make_safe(self, mission: Mission, what: str) -> None:
+        """The loop failed or was interrupted: if the drone may be flying, hover and land."""
+        if not mission.airborne:
+            return
+        log.error("flight loop %s in phase %s: hovering and landing", what, mission.phase.value)
+        self.link.send_command(HOVER)
+        land_s = self.params.mission.land_timeout_s
+        try:
+            async with asyncio.timeout(land_s + WALL_GRACE_S):
+                await self.link.land(timeout=land_s)
+        except (GroundstationError, TimeoutError, OSError) as exc:
+            log.error("emergency landing not confirmed: %s", exc)
+
+    # ---- tasks ----------------------------------------------------------------------------
+
+    @staticmethod
+    async def _pump(stream: AsyncIterator[T], box: Mailbox[T],
+                    also: Callable[[T], None] | None = None) -> None:
+        async for item in stream:
+            box.put(item)
+            if also is not None:
+                also(item)
+
+    async def _localization_worker(self) -> None:
+        while True:
+            frame = await self._frames.take()
+            telemetry = self._telemetry_at(frame.capture_time_s)
+            began = time.perf_counter()
+            fix = await asyncio.to_thread(self._locate, frame, telemetry)
+            self._fixes.put(FixReport(frame.capture_time_s, frame.sequence, fix,
+                                      (time.perf_counter() - began) * 1000.0))
+
+    def _locate(self, frame: CameraFrame, telemetry: Telemetry | None) -> Fix | None:
+        try:
+            return self._localize(frame, telemetry)
+        except Exception:  # the vision task never dies of a frame (reliability plan, R4)
+            self.localization_errors += 1
+            if self.localization_errors == 1:
+                log.exception("localization failed on frame %d", frame.sequence)
+            return None
+
+    def _telemetry_at(self, time_s: float) -> Telemetry | None:
+        """The sample received nearest to `time_s` (the attitude when a frame was taken)."""
+        if not self._history:
+            return None
+        return min(self._history, key=lambda t: abs(t.time_s - time_s))
+
+    async def _run_action(self, kind: Request) -> None:
+        m = self.params.mission
+        timeout_s = m.takeoff_timeout_s if kind == "takeoff" else m.land_timeout_s
+        call = self.link.takeoff if kind == "takeoff" else self.link.land
+        try:
+            async with asyncio.timeout(timeout_s + WALL_GRACE_S):
+                await call(timeout=timeout_s)
+        except (GroundstationError, OSError) as exc:
+            self._results.append(ActionResult(kind, False, str(exc)))
+        except TimeoutError:
+            self._results.append(ActionResult(kind, False, f"no answer in {timeout_s:g} s"))
+        else:
+            self._results.append(ActionResult(kind, True))
+
+    # ---- the tick -------------------------------------------------------------------------
+
+    async def _tick_loop(self, mission: Mission, group: asyncio.TaskGroup) -> None:
+        clock, period = self.clock, self.period_s
+        t0 = clock.now_s()
+        k = 0
+        while True:
+            deadline = t0 + k * period
+            await clock.sleep_until(deadline)
+            start = clock.now_s()
+            behind = math.floor((start - deadline) / period)
+            if behind > 0:  # whole periods already past: skip them, never burst
+                self.skipped_ticks += behind
+                k += behind
+            began = time.perf_counter()
+            inputs = self._gather(start)
+            out = mission.step(inputs)
+            self._carry_out(out, mission, group, start - mission.start_s)
+            compute_ms = (time.perf_counter() - began) * 1000.0
+            sent_s = clock.now_s()
+            latency_ms = (None if out.newest_fix_capture_s is None
+                          else (sent_s - out.newest_fix_capture_s) * 1000.0)
+            overran = sent_s > t0 + (k + 1) * period
+            self.stats.add(compute_ms, latency_ms, overruns=int(overran))
+            self._publish_state(mission, sent_s)
+            self._write({**out.record, "timing": {
+                "compute_ms": compute_ms, "lateness_ms": (start - deadline) * 1000.0,
+                "latency_ms": latency_ms, "overrun": overran, "skipped": max(0, behind)}})
+            if self._on_tick is not None:
+                self._on_tick(self._view(mission, start))
+            if out.done:
+                return
+            k += 1
+
+    def _gather(self, now_s: float) -> TickInputs:
+        if self._inline:
+            frames = self._frames.drain()
+            fixes = [self._inline_fix(frames[-1])] if frames else []
+        else:
+            fixes = self._fixes.drain()
+        commands: list[OperatorCommand] = []
+        while self._inbox is not None and (command := self._inbox.poll()) is not None:
+            commands.append(command)
+        results, self._results = self._results, []
+        return TickInputs(
+            now_s=now_s,
+            telemetry=self._telemetry.drain(),
+            fixes=fixes,
+            ranges=self._ranges.drain(),
+            commands=commands,
+            actions=results,
+            frames_received=self._frames.received,
+            link_connected=self.link.connected,
+        )
+
+    def _inline_fix(self, frame: CameraFrame) -> FixReport:
+        began = time.perf_counter()
+        fix = self._locate(frame, self._telemetry_at(frame.capture_time_s))
+        return FixReport(frame.capture_time_s, frame.sequence, fix,
+                         (time.perf_counter() - began) * 1000.0)
+
+    def _carry_out(self, out: TickOutput, mission: Mission, group: asyncio.TaskGroup,
+                   t_s: float) -> None:
+        if out.command is not None:
+            self.link.send_command(out.command)
+        if out.request is not None:
+            if self._action is not None and not self._action.done():
+                self._action.cancel()  # a landing supersedes a take-off still running
+            self._action = group.create_task(self._run_action(out.request),
+                                             name=f"link-{out.request}")
+        for event in out.events:
+            self._write(event_record(event))
+            self._publish("events", schema.event_payload(
+                vehicle=self.params.vehicle, time_s=event.time_s, unix_time_s=time.time(),
+                kind=event.kind, message=event.message, details=event.details))
+        navigator = mission.navigator
+        if out.path_changed and navigator.path is not None:
+            path = navigator.path
+            self._write(path_record(path))
+            self._publish("path", schema.path_payload(
+                vehicle=self.params.vehicle, time_s=path.time_s, revision=path.revision,
+                reason=path.reason, waypoints=path.waypoints, goal=path.goal))
+        if out.obstacles_changed:
+            self._obstacle_revision += 1
+            self._write(obstacles_record(t_s, self._obstacle_revision, navigator.sensed))
+            self._publish("obstacles", schema.obstacles_payload(
+                vehicle=self.params.vehicle, time_s=t_s, revision=self._obstacle_revision,
+                inflation_m=self.planner.safety_margin_m, known=navigator.known,
+                sensed=navigator.sensed))
+
+    # ---- outputs --------------------------------------------------------------------------
+
+    def _publish(self, topic: schema.Topic, payload: Mapping[str, object]) -> None:
+        if self.bus is not None:
+            self.bus.publish(schema.topic_key(self.params.vehicle, topic), payload)
+
+    def _publish_state(self, mission: Mission, now_s: float) -> None:
+        if self.bus is None:
+            return
+        estimate = mission.estimator.estimate(now_s)
+        sample = mission.telemetry
+        goal = mission.navigator.goal
+        nan = math.nan
+        x, y = (estimate.x_m, estimate.y_m) if estimate is not None else (nan, nan)
+        self._publish("state", schema.state_payload(schema.StateReport(
+            vehicle=self.params.vehicle,
+            time_s=now_s - mission.start_s,
+            unix_time_s=time.time(),
+            phase=mission.phase.value,
+            x_m=x, y_m=y,
+            z_m=sample.altitude_m if sample is not None else nan,
+            yaw_rad=estimate.yaw_rad if estimate is not None else nan,
+            vx_mps=estimate.vx_mps if estimate is not None else nan,
+            vy_mps=estimate.vy_mps if estimate is not None else nan,
+            vz_mps=sample.vz_mps if sample is not None else nan,
+            sigma_m=estimate.sigma_m if estimate is not None else nan,
+            fix_age_s=estimate.fix_age_s if estimate is not None else nan,
+            fresh=estimate.fresh if estimate is not None else False,
+            battery_pct=sample.battery_pct if sample is not None else None,
+            path_error_m=self._path_error(mission),
+            distance_to_goal_m=math.hypot(x - goal[0], y - goal[1]),
+            goal=goal,
+            link_connected=self.link.connected,
+            tick=self.stats.figures(),
+        )))
+
+    @staticmethod
+    def _path_error(mission: Mission) -> float | None:
+        status = mission.status
+        if status is None or mission.phase not in (Phase.FOLLOW, Phase.HOVER):
+            return None
+        return status.path_error_m if math.isfinite(status.path_error_m) else None
+
+    def _view(self, mission: Mission, now_s: float) -> TickView:
+        sample = mission.telemetry
+        return TickView(
+            t_s=now_s - mission.start_s,
+            phase=mission.phase.value,
+            action=mission.verdict.action.name.lower(),
+            reasons=mission.verdict.reasons,
+            estimate=mission.estimator.estimate(now_s),
+            altitude_m=sample.altitude_m if sample is not None else None,
+            goal=mission.navigator.goal,
+            path_error_m=self._path_error(mission),
+            figures=self.stats.figures(),
+        )
+
+    def _write(self, record: Mapping[str, Any], *, force: bool = False) -> None:
+        if self.log_writer is None:
+            return
+        now = time.monotonic()  # the 100 ms flush is about losing records, so wall time
+        self.log_writer.append(record, now)
+        if force:
+            self.log_writer.flush(now)
+
+    def _header_record(self) -> dict[str, Any]:
+        return {
+            "kind": "header", "t_s": 0.0, "schema": LOG_SCHEMA,
+            "vehicle": self.params.vehicle,
+            "unix_time_s": time.time(),
+            "tick_rate_hz": self.control.loop_rate_hz,
+            "localization": "inline" if self._inline else "thread",
+            "scenario": scenario_snapshot(self.scenario),
+            "runtime": dataclasses.asdict(self.params),
+            "planner": dataclasses.asdict(self.planner),
+            **self._header,
+        }
+
+    def _end_record(self, mission: Mission) -> dict[str, Any]:
+        now = self.clock.now_s()
+        counters: dict[str, int] = {
+            **mission.counters.as_dict(),
+            **self._telemetry.counters(), **self._frames.counters(),
+            **self._ranges.counters(), **self._fixes.counters(),
+            "localization_errors": self.localization_errors,
+            "skipped_ticks": self.skipped_ticks,
+            "estimator_rejected": mission.estimator.rejected,
+            "map_hits_ignored": mission.navigator.obstacle_map.ignored,
+        }
+        if self.bus is not None:
+            counters.update({f"bus_{k}": v for k, v in self.bus.counters.items()})
+        return {
+            "kind": "end", "t_s": now - mission.start_s,
+            "outcome": mission.outcome, "reached": mission.reached,
+            "phase": mission.phase.value, "replans": mission.replans,
+            "takeoff_t_s": _since(mission.takeoff_s, mission.start_s),
+            "landed_t_s": _since(mission.landed_s, mission.start_s),
+            "counters": counters,
+            "link_counters": dict(self.link_counters),
+        }
+
+
+def _since(time_s: float | None, start_s: float) -> float | None:
+    return None if time_s is None else time_s - start_s

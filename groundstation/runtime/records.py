@@ -1,0 +1,116 @@
+"""The records of the flight log besides the ticks: header, paths, obstacles, events, truth.
+
+Every record is a JSON object with `kind` and `t_s` (seconds since the flight started on the
+runtime's clock); `FlightLogWriter` writes them one per line. The header carries a snapshot
+of the scenario (room, obstacles, mission, planner), so `groundstation replay` redraws a
+flight without the scenario file.
+
+| kind | written | fields |
+| --- | --- | --- |
+| `header` | first | `schema`, `vehicle`, `scenario` (snapshot), `tick_rate_hz`, `link`, ... |
+| `tick` | every control tick | inputs, estimate, plan revision, follower, command, `timing` |
+| `path` | when the designed path changes | `revision`, `reason`, `waypoints`, `goal`, `plan_ms` |
+| `obstacles` | when the sensed obstacles change | `revision`, `sensed` boxes |
+| `event` | phases, re-plans, failsafes, commands, link | `event` (kind), `message`, `details` |
+| `end` | when the loop stops | `outcome`, `reached`, counters |
+| `truth` | after the flight, emulator only | `t_s`, `x_m`, `y_m`, `z_m`, `yaw_rad` |
+| `truth_score` | after the flight, emulator only | `collisions`, `collided_with`, ... |
+| `summary` | last | the flight summary (`groundstation.runtime.summary`) |
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, Protocol
+
+from groundstation.errors import InputError
+from groundstation.planning import PlannerParams
+from groundstation.planning.geometry import BoxLike
+from groundstation.runtime.navigator import DesignedPath
+from groundstation.runtime.tick_io import MissionEvent
+from groundstation.scenario import Mission, Obstacle, Room, Scenario, Sensing
+
+LOG_SCHEMA = "groundstation.flight_log/1"
+
+
+def scenario_snapshot(scenario: Scenario) -> dict[str, Any]:
+    """The parts of a scenario a flight plot and summary need, as JSON."""
+    return {
+        "name": scenario.name,
+        "source": str(scenario.source),
+        "room": dataclasses.asdict(scenario.room),
+        "mission": {"start": list(scenario.mission.start), "goal": list(scenario.mission.goal),
+                    "altitude_m": scenario.mission.altitude_m},
+        "sensing": dataclasses.asdict(scenario.sensing),
+        "obstacles": [dataclasses.asdict(o) for o in scenario.obstacles],
+        "planner": dataclasses.asdict(scenario.planner),
+    }
+
+
+def scenario_from_snapshot(snapshot: Mapping[str, Any], where: str) -> Scenario:
+    """The scenario of a header's snapshot; a malformed one is an InputError naming `where`."""
+    try:
+        mission = snapshot["mission"]
+        return Scenario(
+            name=str(snapshot["name"]),
+            room=Room(**snapshot["room"]),
+            mission=Mission(tuple(mission["start"]), tuple(mission["goal"]),
+                            mission["altitude_m"]),
+            sensing=Sensing(**snapshot["sensing"]),
+            obstacles=tuple(Obstacle(**o) for o in snapshot["obstacles"]),
+            planner=PlannerParams(**snapshot["planner"]),
+            source=str(snapshot.get("source", where)),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{where}: the header's scenario is not usable: {exc}") from None
+
+
+def boxes(items: Sequence[BoxLike]) -> list[dict[str, float]]:
+    return [{"x_m": b.x_m, "y_m": b.y_m, "width_m": b.width_m, "depth_m": b.depth_m}
+            for b in items]
+
+
+def path_record(path: DesignedPath) -> dict[str, Any]:
+    return {"kind": "path", "t_s": path.time_s, "revision": path.revision,
+            "reason": path.reason, "waypoints": [list(p) for p in path.waypoints],
+            "goal": list(path.goal), "plan_ms": path.plan_ms}
+
+
+def obstacles_record(t_s: float, revision: int, sensed: Sequence[BoxLike]) -> dict[str, Any]:
+    return {"kind": "obstacles", "t_s": t_s, "revision": revision, "sensed": boxes(sensed)}
+
+
+class TruePose(Protocol):
+    """One point of an emulator's true trajectory (sim_bridge's `TrajectoryPoint`)."""
+
+    @property
+    def t_s(self) -> float: ...
+    @property
+    def x_m(self) -> float: ...
+    @property
+    def y_m(self) -> float: ...
+    @property
+    def z_m(self) -> float: ...
+    @property
+    def yaw_rad(self) -> float: ...
+
+
+TRUTH_SCORE_KEYS = ("collisions", "collided_with", "min_clearance_m", "reached_goal",
+                    "distance_flown_m", "max_speed_mps", "flight_time_s", "seed", "failsafes")
+
+
+def truth_records(points: Iterable[TruePose], flight_time_s: Callable[[float], float],
+                  score: Mapping[str, Any], score_time_s: float) -> list[dict[str, Any]]:
+    """The emulator's true trajectory from the flight's start on, then its score;
+    `flight_time_s` maps emulator time to seconds since the flight started."""
+    records = [{"kind": "truth", "t_s": t, "x_m": p.x_m, "y_m": p.y_m, "z_m": p.z_m,
+                "yaw_rad": p.yaw_rad} for p in points if (t := flight_time_s(p.t_s)) >= 0.0]
+    records.append({"kind": "truth_score", "t_s": flight_time_s(score_time_s),
+                    **{k: score[k] for k in TRUTH_SCORE_KEYS}})
+    return records
+
+
+def event_record(event: MissionEvent) -> dict[str, Any]:
+    return {"kind": "event", "t_s": event.time_s, "event": event.kind,
+            "message": event.message, "details": dict(event.details)}
