@@ -156,13 +156,8 @@ async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig
                 camera.start("127.0.0.1", args.camera_port),
             )
             runner.add(camera)
-            model = sim.camera.model
-            video = VideoStream(
-                camera.stream_uri,
-                config.camera.frame_rate_hz,
-                model.width_px,
-                model.height_px,
-                math.degrees(2 * math.atan(model.width_px / 2 / model.fx_px)),
+            video = VideoStream.of_camera(
+                camera.stream_uri, sim.camera.model, config.camera.frame_rate_hz
             )
         endpoint = await _listen(
             args.protocol, protocol_module(args.protocol).open_endpoint(args, sim, runner, video)

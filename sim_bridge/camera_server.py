@@ -148,6 +148,10 @@ class MjpegServer:
                 await self._reply(writer, "404 Not Found", b"try " + STREAM_PATH.encode() + b"\n")
         except (ConnectionError, TimeoutError):
             pass  # the client went away or never finished its request
+        except asyncio.CancelledError:
+            # close() cancels the handlers; ending normally keeps asyncio's stream machinery
+            # from logging the cancellation as an error.
+            pass
         finally:
             self._tasks.discard(task)
             writer.close()

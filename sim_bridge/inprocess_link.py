@@ -286,10 +286,8 @@ class RealtimeEmulator:
                 self.camera = MjpegServer(sim)
                 await self.camera.start(self.host, 0)
                 self.runner.add(self.camera)
-                model = sim.camera.model
-                video = VideoStream(self.camera.stream_uri, sim.config.camera.frame_rate_hz,
-                                    model.width_px, model.height_px,
-                                    math.degrees(2 * math.atan(model.width_px / 2 / model.fx_px)))
+                video = VideoStream.of_camera(self.camera.stream_uri, sim.camera.model,
+                                              sim.config.camera.frame_rate_hz)
             self.endpoint = await open_udp(sim, bind=(self.host, 0), gcs=None,
                                            now=self.runner.sync, video=video)
             self.runner.add(self.endpoint)

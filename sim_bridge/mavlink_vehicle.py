@@ -34,6 +34,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from groundstation.localization.camera import CameraModel
 from groundstation.types import Command
 from sim_bridge.drone import Outcome, Phase, SimDrone, Verdict
 from sim_bridge.mavlink_rx import RxCounters, decode_datagram
@@ -79,6 +80,12 @@ class VideoStream:
     width_px: int
     height_px: int
     hfov_deg: float
+
+    @classmethod
+    def of_camera(cls, uri: str, model: CameraModel, framerate_hz: float) -> VideoStream:
+        """The advertisement of a camera served at `uri` (the pinhole's horizontal FOV)."""
+        hfov_deg = math.degrees(2 * math.atan(model.width_px / 2 / model.fx_px))
+        return cls(uri, framerate_hz, model.width_px, model.height_px, hfov_deg)
 
 
 @dataclass

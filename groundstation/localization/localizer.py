@@ -185,8 +185,11 @@ class Localizer:
         """
         if not (_is_finite_number(roll_rad) and _is_finite_number(pitch_rad)):
             return None
+        p = self.params
         if altitude_m is not None:
-            if not (_is_finite_number(altitude_m) and altitude_m > 0):
+            # Outside the readable heights (on the floor, during take-off) there is no fix.
+            if not (_is_finite_number(altitude_m)
+                    and p.min_altitude_m <= altitude_m <= p.max_altitude_m):
                 return None
             altitude_m = float(altitude_m)
         grey = to_grey(image)
@@ -195,7 +198,6 @@ class Localizer:
         if self.camera.has_distortion:
             map_x, map_y = self.camera.undistortion_maps
             grey = cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        p = self.params
         expected_side_px = self.camera.fx_px * self.floor.tile_side_m / (
             altitude_m or p.nominal_altitude_m
         )

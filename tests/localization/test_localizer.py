@@ -313,3 +313,10 @@ def test_any_image_gives_a_fix_or_none_and_never_raises(seed: int, kind: str, dt
         image = render_camera_view(pose, CAMERA, FLOOR)
     fix = LOCALIZER.locate(image.astype(dtype), roll_rad=float(rng.uniform(-0.3, 0.3)))
     assert fix is None or (0.0 <= fix.quality <= 1.0 and FLOOR.contains(fix.tile))
+
+
+def test_an_altitude_outside_the_readable_range_gives_no_fix() -> None:
+    image = render_camera_view(Pose(1.0, 1.0, 1.2), CAMERA, FLOOR)
+    assert LOCALIZER.locate(image, altitude_m=1.2) is not None
+    for altitude_m in (1e-18, 0.05, 50.0):
+        assert LOCALIZER.locate(image, altitude_m=altitude_m) is None
