@@ -19,6 +19,7 @@ from typing import Protocol
 
 PROTOCOLS: dict[str, str] = {
     "mavlink": "sim_bridge.mavlink_vehicle",
+    "ardrone": "sim_bridge.ardrone_vehicle",
 }
 DEFAULT_PROTOCOL = "mavlink"
 
