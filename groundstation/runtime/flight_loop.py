@@ -259,7 +259,9 @@ class FlightRuntime:
     async def _run_action(self, kind: Request) -> None:
         m = self.params.mission
         timeout_s = m.takeoff_timeout_s if kind == "takeoff" else m.land_timeout_s
-        call = self.link.takeoff if kind == "takeoff" else self.link.land
+        calls = {"takeoff": self.link.takeoff, "land": self.link.land,
+                 "emergency": self.link.emergency}
+        call = calls[kind]
         try:
             async with asyncio.timeout(timeout_s + WALL_GRACE_S):
                 await call(timeout=timeout_s)

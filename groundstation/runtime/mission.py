@@ -232,6 +232,10 @@ class Mission:
             else:
                 self._event(now, "failsafe", f"take-off failed: {result.message}")
                 self._land(now, "takeoff_failed")
+        elif result.kind == "emergency":
+            if not result.ok:
+                self._event(now, "failsafe", f"emergency stop not confirmed: {result.message}")
+            self._finish(now, "motors stopped" if result.ok else "emergency stop not confirmed")
         elif self.phase is Phase.LANDING:
             if not result.ok:
                 self._event(now, "failsafe", f"landing not confirmed: {result.message}")
@@ -263,6 +267,10 @@ class Mission:
                 self._finish(now, "aborted before take-off", "aborted")
             elif self.phase is Phase.TAKEOFF:
                 self._land(now, "aborted")
+            elif self.params.mission.abort_action == "emergency" and self.phase is not Phase.LANDED:
+                self.outcome = "aborted"
+                self._request = "emergency"
+                self._enter(Phase.LANDING, now, "aborted by the operator: motors stopped")
             elif self.phase not in (Phase.LANDING, Phase.LANDED, Phase.ABORT):
                 self.outcome = "aborted"
                 self._hold_position(now)

@@ -16,7 +16,7 @@ from groundstation.bus.schema import EventKind
 from groundstation.localization.localizer import Fix
 from groundstation.types import Command, OperatorCommand, RangeReading, Telemetry
 
-Request = Literal["takeoff", "land"]
+Request = Literal["takeoff", "land", "emergency"]
 
 
 class Phase(enum.StrEnum):

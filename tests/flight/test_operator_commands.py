@@ -55,7 +55,7 @@ class MemoryBus:
         return [p for k, p in self.published if k == f"groundstation/drone1/{topic}"]
 
 
-async def test_goals_are_checked_then_flown_and_an_abort_lands(tmp_path: Path) -> None:
+async def test_goals_are_checked_then_flown_and_an_abort_stops_the_motors(tmp_path: Path) -> None:
     bus = MemoryBus()
     answers: dict[str, str | None] = {}
 

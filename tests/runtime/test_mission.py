@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import pytest
 
@@ -33,7 +34,7 @@ def scenario() -> Scenario:
     return load_scenario(CONFIGS / "fig14_room.toml")
 
 
-def mission(**changes: float) -> Mission:
+def mission(**changes: Any) -> Mission:
     params = RuntimeParams(mission=replace(MissionParams(), **changes))
     room = scenario()
     return Mission(room, params, ControlParams(), PlantParams(), room.planner, start_s=100.0)
@@ -141,13 +142,22 @@ def test_land_and_abort_from_the_operator() -> None:
     assert (m.phase, out.request, m.outcome) == (Phase.LANDING, "land", "operator_land")
     assert m.goal_problem(OperatorGoal("drone1", 2.0, 2.0)) is not None  # no goals now
 
-    m = mission(abort_hover_s=1.0)
+    m = mission(abort_action="land", abort_hover_s=1.0)
     t = airborne(m)
     step(m, t + TICK_S, flying=True, commands=(OperatorAbort("drone1"),))
     assert m.phase is Phase.ABORT
     requests = [step(m, t + k * TICK_S, flying=True).request for k in range(2, 20)]
     assert requests.count("land") == 1 and requests.index("land") == 14  # after 1 s
     assert m.outcome == "aborted"
+
+
+def test_abort_is_an_emergency_stop_by_default() -> None:
+    m = mission()
+    t = airborne(m)
+    out = step(m, t + TICK_S, flying=True, commands=(OperatorAbort("drone1"),))
+    assert (m.phase, out.request, m.outcome) == (Phase.LANDING, "emergency", "aborted")
+    m.step(TickInputs(now_s=t + 2 * TICK_S, actions=[ActionResult("emergency", True)]))
+    assert m.phase is Phase.LANDED and m.outcome == "aborted"
 
 
 def test_non_finite_telemetry_and_fixes_are_dropped_and_counted() -> None:
