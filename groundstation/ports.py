@@ -62,7 +62,9 @@ class DroneLink(Protocol):
         """Send one normalized motion command now; never blocks, never raises for bad values.
 
         A non-finite command is sent as HOVER and counted; components are clamped to [-1, 1].
-        The caller is the rate source (the control tick): the link does not repeat it.
+        The caller is the rate source (the control tick). A link whose drone needs a faster
+        keep-alive (the AR.Drone's watchdog) repeats the latest command itself, and sends
+        hover once the caller has been silent too long.
         """
         ...
 
