@@ -57,10 +57,13 @@ def test_fly_in_process_in_real_time_over_udp(tmp_path: Path,
     tlog = mavutil.mavlink_connection(str(out / "flight.tlog"))
     seen: Counter[tuple[int, str]] = Counter()
     acks = set()
-    while (message := tlog.recv_match()) is not None:
-        seen[(message.get_srcSystem(), message.get_type())] += 1
-        if message.get_type() == "COMMAND_ACK":
-            acks.add(message.command)
+    try:
+        while (message := tlog.recv_match()) is not None:
+            seen[(message.get_srcSystem(), message.get_type())] += 1
+            if message.get_type() == "COMMAND_ACK":
+                acks.add(message.command)
+    finally:
+        tlog.close()
     assert seen[(255, "HEARTBEAT")] >= 20 and seen[(1, "HEARTBEAT")] >= 20
     assert seen[(255, "MANUAL_CONTROL")] >= 15 * 15
     assert seen[(1, "ATTITUDE")] >= 25 * 20 and seen[(1, "OBSTACLE_DISTANCE")] >= 100

@@ -294,11 +294,13 @@ async def test_the_tlog_holds_both_directions_and_pymavlink_reads_it(tmp_path: P
     reader = mavutil.mavlink_connection(str(path))
     seen: dict[tuple[int, str], int] = {}
     stamps = []
-    while (msg := reader.recv_match()) is not None:
-        key = (msg.get_srcSystem(), msg.get_type())
-        seen[key] = seen.get(key, 0) + 1
-        stamps.append(msg._timestamp)
-    reader.close()
+    try:
+        while (msg := reader.recv_match()) is not None:
+            key = (msg.get_srcSystem(), msg.get_type())
+            seen[key] = seen.get(key, 0) + 1
+            stamps.append(msg._timestamp)
+    finally:
+        reader.close()
     assert seen[(255, "HEARTBEAT")] >= 1 and seen[(255, "MANUAL_CONTROL")] == 1
     assert seen[(255, "COMMAND_LONG")] >= 1
     assert seen[(1, "HEARTBEAT")] >= 1 and seen[(1, "ATTITUDE")] >= 5
