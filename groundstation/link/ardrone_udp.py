@@ -33,12 +33,11 @@ The codecs do every byte (`ardrone_at`, `ardrone_navdata`, `ardrone_options`,
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import math
 import socket
 import typing
-from collections.abc import AsyncIterator, Callable, Coroutine, Mapping
+from collections.abc import AsyncIterator, Coroutine, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import TracebackType
@@ -95,7 +94,14 @@ from groundstation.link.ardrone_options import (
     option_data,
 )
 from groundstation.link.ardrone_video import PaveVideoReader
-from groundstation.link.latest import EventLoopClock, Latest, wait_for_flight_state, within
+from groundstation.link.latest import (
+    DatagramCallbacks,
+    EventLoopClock,
+    Latest,
+    cancel_and_wait,
+    wait_for_flight_state,
+    within,
+)
 from groundstation.link.mjpeg_reader import StampClock
 from groundstation.types import (
     HOVER,
@@ -298,18 +304,6 @@ class LinkCounters:
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
-
-class _Datagrams(asyncio.DatagramProtocol):
-    def __init__(self, on_datagram: Callable[[bytes, Any], None],
-                 on_error: Callable[[Exception], None]) -> None:
-        self._on_datagram = on_datagram
-        self._on_error = on_error
-
-    def datagram_received(self, data: bytes, addr: Any) -> None:
-        self._on_datagram(data, addr)
-
-    def error_received(self, exc: Exception) -> None:
-        self._on_error(exc)
 
 
 class ArdroneUdpLink:
@@ -712,10 +706,10 @@ class ArdroneUdpLink:
         local = "127.0.0.1" if self._drone_ip.startswith("127.") else "0.0.0.0"
         try:
             self._at, _ = await loop.create_datagram_endpoint(
-                lambda: _Datagrams(self._on_at_reply, self._on_socket_error),
+                lambda: DatagramCallbacks(self._on_at_reply, self._on_socket_error),
                 local_addr=(local, 0), remote_addr=(self._drone_ip, p.at_udp_port))
             self._nav, _ = await loop.create_datagram_endpoint(
-                lambda: _Datagrams(self._on_navdata, self._on_socket_error),
+                lambda: DatagramCallbacks(self._on_navdata, self._on_socket_error),
                 local_addr=(local, 0), family=socket.AF_INET)
         except OSError as exc:
             await self._close()
@@ -730,11 +724,7 @@ class ArdroneUdpLink:
             self._command, self._command_s = HOVER, self._clock.now_s()
             for _ in range(EXIT_HOVER_DATAGRAMS):
                 self._send_motion()
-        for task in self._tasks:
-            task.cancel()
-        for task in self._tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        await cancel_and_wait(self._tasks)
         self._tasks.clear()
         for mailbox in (self._telemetry, self._frames, self._ranges, self._navdata):
             mailbox.close()

@@ -6,14 +6,15 @@ stale values instead of working through a backlog; it counts what nobody read. S
 loop only (put from the loop's thread). `within` bounds a wait by a deadline on any `Clock`
 (a lockstep clock included), `EventLoopClock` is the real-time one, and
 `wait_for_flight_state` is the one place where a link waits for the drone to report a state.
+`DatagramCallbacks` and `cancel_and_wait` are the asyncio plumbing every adapter shares.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import AsyncIterator, Awaitable, Callable
-from typing import Generic, TypeVar
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterable
+from typing import Any, Generic, TypeVar
 
 from groundstation.errors import LinkError, LinkTimeoutError
 from groundstation.ports import Clock
@@ -85,6 +86,31 @@ class EventLoopClock:
 
     async def sleep_until(self, deadline_s: float) -> None:
         await asyncio.sleep(max(0.0, deadline_s - self.now_s()))
+
+
+class DatagramCallbacks(asyncio.DatagramProtocol):
+    """A UDP endpoint's protocol that hands datagrams and socket errors to two callbacks."""
+
+    def __init__(self, on_datagram: Callable[[bytes, Any], None],
+                 on_error: Callable[[Exception], None]) -> None:
+        self._on_datagram = on_datagram
+        self._on_error = on_error
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self._on_datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        self._on_error(exc)
+
+
+async def cancel_and_wait(tasks: Iterable[asyncio.Task[Any]]) -> None:
+    """Cancel every task, then wait for each to end: stopping is deterministic."""
+    pending = list(tasks)
+    for task in pending:
+        task.cancel()
+    for task in pending:
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
 
 
 async def within(clock: Clock, deadline_s: float, awaitable: Awaitable[T]) -> T:

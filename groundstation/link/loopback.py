@@ -29,7 +29,13 @@ from typing import Generic, Literal, Self, TypeVar
 
 from groundstation.config import require
 from groundstation.errors import CommandDeniedError, LinkTimeoutError
-from groundstation.link.latest import EventLoopClock, Latest, wait_for_flight_state, within
+from groundstation.link.latest import (
+    EventLoopClock,
+    Latest,
+    cancel_and_wait,
+    wait_for_flight_state,
+    within,
+)
 from groundstation.ports import Clock
 from groundstation.types import (
     CameraFrame,
@@ -248,11 +254,7 @@ class LoopbackLink:
         await self._close()
 
     async def _close(self) -> None:
-        for task in self._tasks:
-            task.cancel()
-        for task in self._tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        await cancel_and_wait(self._tasks)
         self._tasks.clear()
         for mailbox in (self._telemetry, self._frames, self._ranges):
             mailbox.close()

@@ -31,7 +31,7 @@ import socket
 import time
 import typing
 from collections import deque
-from collections.abc import AsyncIterator, Callable, Coroutine, Mapping
+from collections.abc import AsyncIterator, Coroutine, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import TracebackType
@@ -48,7 +48,13 @@ from groundstation.errors import (
     LinkError,
     LinkTimeoutError,
 )
-from groundstation.link.latest import EventLoopClock, Latest, wait_for_flight_state
+from groundstation.link.latest import (
+    DatagramCallbacks,
+    EventLoopClock,
+    Latest,
+    cancel_and_wait,
+    wait_for_flight_state,
+)
 from groundstation.link.mavlink_codec import (
     MavlinkCodec,
     RxFrame,
@@ -184,19 +190,6 @@ class LinkCounters:
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
-
-
-class _Endpoint(asyncio.DatagramProtocol):
-    def __init__(self, on_datagram: Callable[[bytes, Any], None],
-                 on_error: Callable[[Exception], None]) -> None:
-        self._on_datagram = on_datagram
-        self._on_error = on_error
-
-    def datagram_received(self, data: bytes, addr: Any) -> None:
-        self._on_datagram(data, addr)
-
-    def error_received(self, exc: Exception) -> None:
-        self._on_error(exc)
 
 
 @dataclass(frozen=True, slots=True)
@@ -512,7 +505,7 @@ class MavlinkUdpLink:
             else:
                 local = (ep.host, ep.port)
             transport, _ = await loop.create_datagram_endpoint(
-                lambda: _Endpoint(self._on_datagram, self._on_socket_error),
+                lambda: DatagramCallbacks(self._on_datagram, self._on_socket_error),
                 local_addr=local, family=socket.AF_INET)
         except OSError as exc:
             raise LinkError(f"{SCHEME}: cannot open udp {ep.host}:{ep.port}: "
@@ -526,11 +519,7 @@ class MavlinkUdpLink:
         self._spawn(self._watchdog(), "watchdog")
 
     async def _close(self) -> None:
-        for task in self._tasks:
-            task.cancel()
-        for task in self._tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        await cancel_and_wait(self._tasks)
         self._tasks.clear()
         for mailbox in (self._telemetry, self._parts, self._ranges):
             mailbox.close()

@@ -21,8 +21,8 @@ from tests.conftest import CONFIGS
 
 
 def test_the_defaults_are_the_drones_own_ports() -> None:
-    host, params = parse_uri("ardrone://192.168.1.1")
-    assert host == "192.168.1.1" and params == ArdroneParams()
+    host, params = parse_uri("ardrone://127.0.0.2")
+    assert host == "127.0.0.2" and params == ArdroneParams()
     assert (params.at_udp_port, params.navdata_udp_port, params.video_tcp_port) == (
         5556, 5554, 5555)
 
@@ -43,7 +43,7 @@ def test_the_limits_are_set_by_their_own_names() -> None:
 
 @pytest.mark.parametrize(("uri", "error", "message"), [
     ("ardrone://", InputError, "give the drone's address"),
-    ("ardrone://192.168.1.1:5556", InputError, "port_base"),
+    ("ardrone://127.0.0.2:5556", InputError, "port_base"),
     ("mavlink+udp://127.0.0.1", InputError, "not an ardrone://"),
     ("ardrone://h?keepalive_rate_hz=fast", ConfigError, "keepalive_rate_hz: expected a number"),
     ("ardrone://h?outdoor=yes", ConfigError, "outdoor: expected true or false"),
@@ -65,11 +65,11 @@ def test_a_config_file_is_layered_under_the_uri(tmp_path: Path) -> None:
     path = tmp_path / "lab.toml"
     path.write_text("[ardrone]\nconnect_timeout_s = 9.0\n[ardrone.limits]\n"
                     "control_yaw_radps = 3.0\n", encoding="utf-8")
-    _, params = parse_uri(f"ardrone://10.0.0.7?config={path}&connect_timeout_s=4")
+    _, params = parse_uri(f"ardrone://127.0.0.7?config={path}&connect_timeout_s=4")
     assert params.connect_timeout_s == 4.0 and params.limits.control_yaw_radps == 3.0
     path.write_text("[ardrone.limits]\ncontrol_yaw_radps = 9.0\n", encoding="utf-8")
     with pytest.raises(ConfigError, match=r"lab.toml: \[ardrone.limits\] control_yaw_radps"):
-        parse_uri(f"ardrone://10.0.0.7?config={path}")
+        parse_uri(f"ardrone://127.0.0.7?config={path}")
 
 
 def test_connect_configures_demo_navdata_with_the_time_then_the_camera_and_limits() -> None:
