@@ -149,7 +149,8 @@ async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig
     publisher: TruthPublisher | None = None
     session: Any = None
     try:
-        if sim.camera is not None:
+        protocol = protocol_module(args.protocol)
+        if sim.camera is not None and protocol.MJPEG_CAMERA:
             camera = MjpegServer(sim)
             await _listen(
                 f"camera on 127.0.0.1:{args.camera_port}",
@@ -160,7 +161,7 @@ async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig
                 camera.stream_uri, sim.camera.model, config.camera.frame_rate_hz
             )
         endpoint = await _listen(
-            args.protocol, protocol_module(args.protocol).open_endpoint(args, sim, runner, video)
+            args.protocol, protocol.open_endpoint(args, sim, runner, video)
         )
         runner.add(endpoint)
         if args.zenoh_listen or args.zenoh_connect:

@@ -565,6 +565,7 @@ async def open_ardrone(
 # ----- the command line's protocol entry (see sim_bridge.protocols) ------------------------
 
 HELP = "an AR.Drone 2.0 (AT commands, navdata, H.264 video in PaVE) on its own ports"
+MJPEG_CAMERA = False  # the video goes out on the drone's own TCP port
 
 
 def _port_base(text: str) -> int:

@@ -538,6 +538,7 @@ async def open_udp(
 # ----- the command line's protocol entry (see sim_bridge.protocols) ------------------------
 
 HELP = "a MAVLink 2 vehicle over UDP (pymavlink's common dialect)"
+MJPEG_CAMERA = True  # the camera is advertised by VIDEO_STREAM_INFORMATION, served over HTTP
 DEFAULT_VEHICLE_PORT = 14555
 DEFAULT_GCS = ("127.0.0.1", 14550)
 

@@ -3,11 +3,13 @@
 A protocol module exposes:
 
 - `HELP`: one line for `--help`;
+- `MJPEG_CAMERA`: whether the bottom camera is served as MJPEG over HTTP beside it (a
+  MAVLink camera's way) or the protocol carries its own video (the AR.Drone's H.264);
 - `add_arguments(group)`: its own command-line options (prefixed with its name);
 - `async open_endpoint(args, sim, runner, video) -> Endpoint`: bind its sockets (an
   `OSError` when a port is busy) and return the endpoint, which the runner then drives.
 
-`--protocol ardrone` joins by adding one line here and one module.
+A new protocol joins by adding one line here and one module.
 """
 
 from __future__ import annotations
