@@ -305,7 +305,6 @@ class LinkCounters:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-
 class ArdroneUdpLink:
     """`DroneLink` to an AR.Drone 2.0. Use `async with ArdroneUdpLink.from_uri(uri) as link:`."""
 

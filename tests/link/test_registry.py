@@ -25,7 +25,7 @@ def test_a_known_scheme_builds_its_link() -> None:
 
 
 @pytest.mark.parametrize(("uri", "message"), [
-    ("ardrone://192.168.1.1", r"unknown link scheme 'ardrone://'.*known: loop://, mavlink\+udp://"),
+    ("ardrone://127.0.0.2", r"unknown link scheme 'ardrone://'.*known: loop://, mavlink\+udp://"),
     ("127.0.0.1:14550", "no link scheme"),
 ])
 def test_an_unknown_scheme_lists_the_known_ones(uri: str, message: str) -> None:
