@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from groundstation.link.ardrone_at import (
+from groundstation.link.ardrone.at import (
     AtParser,
     AtWriter,
     Pcmd,
@@ -37,17 +37,17 @@ from groundstation.link.ardrone_at import (
     encode_command,
     pcmd_from_command,
 )
-from groundstation.link.ardrone_navdata import (
+from groundstation.link.ardrone.navdata import (
     ControlState,
     DemoData,
     DroneState,
     NavdataDecoder,
     encode_navdata,
 )
-from groundstation.link.ardrone_pave import PaveSplitter, pave_for_h264
+from groundstation.link.ardrone.pave import PaveSplitter, pave_for_h264
 from groundstation.link.h264 import H264Decoder, H264Encoder
 from groundstation.types import Command
-from tests.ardrone.test_navdata_reliability import CORRUPTIONS
+from tests.link.ardrone.test_navdata_reliability import CORRUPTIONS
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)

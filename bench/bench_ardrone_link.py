@@ -33,8 +33,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from groundstation.link.ardrone_pave import PaveSplitter
-from groundstation.link.ardrone_udp import ArdroneParams, ArdroneUdpLink
+from groundstation.link.ardrone.adapter import ArdroneParams, ArdroneUdpLink
+from groundstation.link.ardrone.pave import PaveSplitter
 from groundstation.link.h264 import H264Decoder
 from groundstation.scenario import load_scenario
 from groundstation.types import CameraFrame, Command

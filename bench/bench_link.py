@@ -29,12 +29,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.mavlink_codec import MavlinkCodec, TelemetryAssembler
+from groundstation.link.mavlink.codec import MavlinkCodec, TelemetryAssembler
 from groundstation.types import Command
 from tests.link.drivers import free_udp_port
 from tests.link.fuzz_inputs import fuzz_inputs
-from tests.link.mavlink_peer import MavlinkPeer
-from tests.link.test_mavlink_udp import listen_link
+from tests.link.mavlink.peer import MavlinkPeer
+from tests.link.mavlink.test_adapter import listen_link
 
 SEED = 20_160_601
 SEND_RATE_HZ = 20_000.0

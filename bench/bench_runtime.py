@@ -35,7 +35,7 @@ from typing import Any
 import zenoh
 
 from groundstation.link.latest import EventLoopClock
-from groundstation.link.mavlink_udp import MavlinkParams, MavlinkUdpLink
+from groundstation.link.mavlink.adapter import MavlinkParams, MavlinkUdpLink
 from groundstation.localization.localizer import Fix
 from groundstation.ports import Clock, DroneLink
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log

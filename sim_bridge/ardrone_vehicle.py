@@ -48,7 +48,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
 
-from groundstation.link.ardrone_at import (
+from groundstation.link.ardrone.at import (
     AtCommand,
     AtParser,
     Calib,
@@ -63,7 +63,7 @@ from groundstation.link.ardrone_at import (
     Ref,
     command_from_pcmd,
 )
-from groundstation.link.ardrone_config import (
+from groundstation.link.ardrone.config import (
     AT_OFFSET,
     NAVDATA_OFFSET,
     PORT_BASE,
@@ -73,7 +73,7 @@ from groundstation.link.ardrone_config import (
     ArdroneLimits,
     with_config,
 )
-from groundstation.link.ardrone_navdata import (
+from groundstation.link.ardrone.navdata import (
     DEMO_OPTIONS_MASK,
     ControlState,
     DemoData,
@@ -81,7 +81,7 @@ from groundstation.link.ardrone_navdata import (
     command_ack_after,
     encode_navdata,
 )
-from groundstation.link.ardrone_options import (
+from groundstation.link.ardrone.options import (
     TIME_OPTIONS_MASK,
     encode_range_option,
     encode_time_option,

@@ -16,7 +16,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
-from groundstation.link.ardrone_pave import FrameType, pave_for_h264
+from groundstation.link.ardrone.pave import FrameType, pave_for_h264
 from groundstation.link.h264 import H264Encoder, H264EncoderParams
 from sim_bridge.drone import SimDrone
 from sim_bridge.runner import TIME_EPS_S

@@ -41,8 +41,8 @@ import groundstation
 from groundstation.bus.zenoh_bus import BusParams, ZenohBus
 from groundstation.errors import ConfigError, InputError
 from groundstation.link.latest import EventLoopClock
-from groundstation.link.mavlink_udp import SCHEME as MAVLINK_SCHEME
-from groundstation.link.mavlink_udp import MavlinkParams, MavlinkUdpLink
+from groundstation.link.mavlink.adapter import SCHEME as MAVLINK_SCHEME
+from groundstation.link.mavlink.adapter import MavlinkParams, MavlinkUdpLink
 from groundstation.link.registry import LinkRegistry
 from groundstation.plots.flight import save_flight_png
 from groundstation.ports import Bus, Clock, DroneLink
@@ -235,7 +235,7 @@ async def _fly(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None
 
 def _ardrone(uri: str, connect_timeout_s: float) -> DroneLink:
     """An AR.Drone 2.0 link (imported when asked for: its video decoder is heavy)."""
-    from groundstation.link.ardrone_udp import ArdroneParams, ArdroneUdpLink
+    from groundstation.link.ardrone.adapter import ArdroneParams, ArdroneUdpLink
 
     return ArdroneUdpLink.from_uri(uri, ArdroneParams(connect_timeout_s=connect_timeout_s))
 

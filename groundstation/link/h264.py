@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from groundstation.config import require
 from groundstation.errors import InputError
-from groundstation.link.ardrone_pave import FrameType, PaveFrame
+from groundstation.link.ardrone.pave import FrameType, PaveFrame
 
 
 @dataclass(slots=True)

@@ -18,12 +18,12 @@ import numpy as np
 from matplotlib.patches import Rectangle
 
 from groundstation.errors import InputError
+from groundstation.flight.navigator import touched_unknown
+from groundstation.flight.obstacle_map import Box
+from groundstation.flight.tick_io import AIRBORNE
 from groundstation.planning.geometry import Point
 from groundstation.plots.room import SENSED_RGB, PathLayer, room_figure
-from groundstation.runtime.navigator import touched_unknown
-from groundstation.runtime.obstacle_map import Box
 from groundstation.runtime.records import scenario_from_snapshot
-from groundstation.runtime.tick_io import AIRBORNE
 from groundstation.scenario import Scenario
 
 AIRBORNE_NAMES = frozenset(p.value for p in AIRBORNE)

@@ -39,28 +39,28 @@ from groundstation.bus import schema
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
 from groundstation.errors import GroundstationError, LinkTimeoutError
-from groundstation.localization.localizer import Fix, Localizer
-from groundstation.planning import PlannerParams
-from groundstation.ports import Bus, Clock, CommandInbox, DroneLink
-from groundstation.runtime.estimator import Estimate
-from groundstation.runtime.flight_log import FlightLogWriter
-from groundstation.runtime.mailbox import Mailbox
-from groundstation.runtime.mission import Mission
-from groundstation.runtime.params import RuntimeParams
-from groundstation.runtime.records import (
-    LOG_SCHEMA,
-    event_record,
-    obstacles_record,
-    path_record,
-    scenario_snapshot,
-)
-from groundstation.runtime.tick_io import (
+from groundstation.flight.estimator import Estimate
+from groundstation.flight.mission import Mission
+from groundstation.flight.params import RuntimeParams
+from groundstation.flight.tick_io import (
     ActionResult,
     FixReport,
     Phase,
     Request,
     TickInputs,
     TickOutput,
+)
+from groundstation.localization.localizer import Fix, Localizer
+from groundstation.planning import PlannerParams
+from groundstation.ports import Bus, Clock, CommandInbox, DroneLink
+from groundstation.runtime.flight_log import FlightLogWriter
+from groundstation.runtime.mailbox import Mailbox
+from groundstation.runtime.records import (
+    LOG_SCHEMA,
+    event_record,
+    obstacles_record,
+    path_record,
+    scenario_snapshot,
 )
 from groundstation.runtime.tick_stats import TickStats
 from groundstation.scenario import Scenario

@@ -25,10 +25,10 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
 from groundstation.errors import InputError
+from groundstation.flight.navigator import DesignedPath
+from groundstation.flight.tick_io import MissionEvent
 from groundstation.planning import PlannerParams
 from groundstation.planning.geometry import BoxLike
-from groundstation.runtime.navigator import DesignedPath
-from groundstation.runtime.tick_io import MissionEvent
 from groundstation.scenario import Mission, Obstacle, Room, Scenario, Sensing
 
 LOG_SCHEMA = "groundstation.flight_log/1"

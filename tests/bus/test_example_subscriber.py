@@ -7,8 +7,8 @@ import signal
 import sys
 
 from groundstation.types import OperatorGoal
-from tests.bus.test_watch import publishing
 from tests.bus.zenoh_fixtures import free_tcp_port
+from tests.commands.test_watch import publishing
 from tests.conftest import REPO_ROOT
 
 

@@ -19,10 +19,10 @@ from numpy.typing import NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.link.loopback import LinkRequest, LoopbackParams, LoopbackVehicle, loopback_pair
-from groundstation.link.mavlink_udp import MavlinkEndpoint, MavlinkParams, MavlinkUdpLink
+from groundstation.link.mavlink.adapter import MavlinkEndpoint, MavlinkParams, MavlinkUdpLink
 from groundstation.ports import DroneLink
 from groundstation.types import CameraFrame, Command, FlightState, RangeReading, Telemetry
-from tests.link.mavlink_peer import MavlinkPeer, manual_control_as_body, ned_velocity
+from tests.link.mavlink.peer import MavlinkPeer, manual_control_as_body, ned_velocity
 from tests.link.mjpeg_server import MjpegServer, jpeg
 
 Answer = Literal["accept", "deny", "silent"]

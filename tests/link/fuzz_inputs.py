@@ -16,7 +16,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.mavlink_codec import WHITELIST
+from groundstation.link.mavlink.codec import WHITELIST
 
 
 @dataclass(frozen=True)

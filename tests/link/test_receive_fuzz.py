@@ -9,12 +9,12 @@ import statistics
 
 import pytest
 
-from groundstation.link.mavlink_codec import WHITELIST, CodecCounters, MavlinkCodec
+from groundstation.link.mavlink.codec import WHITELIST, CodecCounters, MavlinkCodec
 from groundstation.types import Telemetry
 from tests.link.drivers import free_udp_port
 from tests.link.fuzz_inputs import fuzz_inputs, valid_frames
-from tests.link.mavlink_peer import MavlinkPeer
-from tests.link.test_mavlink_udp import listen_link
+from tests.link.mavlink.peer import MavlinkPeer
+from tests.link.mavlink.test_adapter import listen_link
 
 SEED = 20_160_601
 CODEC_INPUTS = 20_000

@@ -6,7 +6,7 @@ import pytest
 
 from groundstation.errors import InputError
 from groundstation.link.loopback import loopback_pair
-from groundstation.link.mavlink_udp import SCHEME, MavlinkUdpLink
+from groundstation.link.mavlink.adapter import SCHEME, MavlinkUdpLink
 from groundstation.link.registry import LinkRegistry
 from groundstation.ports import DroneLink
 

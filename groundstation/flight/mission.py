@@ -1,0 +1,558 @@
+"""The mission as a pure per-tick object: `Mission.step(TickInputs) -> TickOutput`.
+
+Time is an argument, nothing here waits or does I/O, so the same object runs under the
+asyncio loop in real time and in lockstep tests, with identical results for identical inputs.
+
+    CHECKS --fresh telemetry, frames, battery--> TAKEOFF --flying--> ALTITUDE
+    ALTITUDE --at altitude, a fresh tile fix--> plan --> FOLLOW (or NO_PATH)
+    FOLLOW --a sensed obstacle in the path's corridor--> re-plan --> FOLLOW (or NO_PATH)
+    FOLLOW --arrived--> HOVER --arrival_hover_s--> LANDING --landed--> LANDED
+    NO_PATH --no_path_land_after_s--> LANDING;  any airborne phase --safety LAND--> LANDING
+    operator: goal (re-plan to it), land (LANDING), abort (ABORT: hover, then LANDING)
+
+The altitude phase holds the mission's start point (take-off lets the drone drift) and
+plans once the drone is level, localized and in free space. NO_PATH (the planner found no
+path, or the drone made no progress along it), ABORT and the arrival HOVER hold the point
+where they began with the follower: an active position hold, never the last command.
+
+Each tick: the telemetry samples feed the estimator (dead reckoning), the tile fixes correct
+it, the range sweeps go into the obstacle map (placed with the pose of when they were taken);
+then the phase decides the command. While airborne the safety supervisor (the reliability
+plan's rules) is assessed every tick and overrides the command: HOLD (no horizontal command,
+the altitude loop keeps the altitude), HOVER (an all-zero command), LAND. While a HOLD or a
+HOVER lasts the path follower runs blind (no pose), so its reference waits for the drone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from itertools import pairwise
+
+from groundstation.bus.schema import EventKind
+from groundstation.control.follower import FollowerStatus, PathFollower
+from groundstation.control.params import ControlParams
+from groundstation.control.path import WaypointPath
+from groundstation.control.plant import PlantParams
+from groundstation.flight.estimator import Estimate, PoseEstimator
+from groundstation.flight.navigator import DesignedPath, Navigator, PathReason
+from groundstation.flight.params import RuntimeParams
+from groundstation.flight.safety import Action, Geofence, SafetySupervisor, Verdict
+from groundstation.flight.tick_io import (
+    AIRBORNE,
+    ActionResult,
+    FixReport,
+    MissionEvent,
+    Phase,
+    Request,
+    TickInputs,
+    TickOutput,
+)
+from groundstation.planning import PlannerParams
+from groundstation.scenario import Scenario
+from groundstation.types import (
+    HOVER,
+    Command,
+    FlightState,
+    OperatorAbort,
+    OperatorCommand,
+    OperatorGoal,
+    OperatorLand,
+    Telemetry,
+)
+
+ACCEPTS_GOALS = frozenset({Phase.CHECKS, Phase.TAKEOFF, Phase.ALTITUDE, Phase.FOLLOW,
+                           Phase.HOVER, Phase.NO_PATH})
+_NAN_XY = (math.nan, math.nan)
+
+
+@dataclass(slots=True)
+class MissionCounters:
+    """What the mission dropped or replaced (the reliability plan's "drop and count")."""
+
+    telemetry_used: int = 0
+    telemetry_rejected: int = 0  # non-finite values
+    fixes_used: int = 0
+    fixes_none: int = 0  # frames without a tile read
+    fixes_rejected: int = 0  # non-finite, or refused by the estimator
+    ranges_used: int = 0
+    ranges_ignored: int = 0  # no fresh pose to place them with
+    nan_commands: int = 0  # a non-finite controller output, sent as HOVER
+
+    def as_dict(self) -> dict[str, int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+class Mission:
+    """One flight of one scenario. Call `step` once per control tick."""
+
+    def __init__(self, scenario: Scenario, params: RuntimeParams, control: ControlParams,
+                 plant: PlantParams, planner: PlannerParams, *, start_s: float) -> None:
+        self.scenario = scenario
+        self.params = params
+        self.control = control
+        self.plant = plant
+        self.start_s = start_s
+        self.estimator = PoseEstimator(params.estimator)
+        self.navigator = Navigator(scenario, planner, params.obstacle_map)
+        room, margin = scenario.room, params.safety.geofence_margin_m
+        self.fence = Geofence(room.x_min_m + margin, room.x_max_m - margin,
+                              room.y_min_m + margin, room.y_max_m - margin)
+        self.counters = MissionCounters()
+        self.phase = Phase.CHECKS
+        self.outcome: str | None = None  # how the mission ended (set once)
+        self.reached = False  # arrived at the current goal
+        self.supervisor: SafetySupervisor | None = None  # from take-off on
+        self.follower: PathFollower | None = None  # from the altitude phase on
+        self.telemetry: Telemetry | None = None  # the newest finite sample
+        self.status: FollowerStatus | None = None
+        self.verdict = Verdict(Action.NONE, ())
+        self.takeoff_s: float | None = None
+        self.landed_s: float | None = None
+        self._phase_since_s = start_s
+        self._events: list[MissionEvent] = []
+        self._request: Request | None = None
+        self._path_changed = False
+        self._obstacles_changed = False
+        self._done = False
+        self._link_connected = True
+        self._path_length_m = 0.0
+
+    # ---- the tick -------------------------------------------------------------------------
+
+    def step(self, inputs: TickInputs) -> TickOutput:
+        """One control tick at `inputs.now_s`."""
+        now = inputs.now_s
+        self._events, self._request = [], None
+        self._path_changed = self._obstacles_changed = False
+        self._link(inputs.link_connected, now)
+        self._absorb_telemetry(inputs)
+        newest_fix_s = self._absorb_fixes(inputs.fixes)
+        for result in inputs.actions:
+            self._on_action(result, now)
+        for operator in inputs.commands:
+            self._on_operator(operator, now)
+        self._absorb_ranges(inputs, now)
+        command = self._act(inputs, now)
+        if command is not None and not command.is_finite():
+            self.counters.nan_commands += 1
+            command = HOVER
+        return TickOutput(
+            command=command,
+            request=self._request,
+            events=tuple(self._events),
+            path_changed=self._path_changed,
+            obstacles_changed=self._obstacles_changed,
+            record=self._record(now, command, inputs),
+            newest_fix_capture_s=newest_fix_s,
+            done=self._done,
+        )
+
+    def goal_problem(self, goal: OperatorGoal) -> str | None:
+        """Why an operator goal cannot be flown now (the bus's goal check), or None."""
+        if self.phase not in ACCEPTS_GOALS or self._done:
+            return f"the mission is in phase {self.phase.value}: no new goals"
+        return self.navigator.goal_problem(goal.x_m, goal.y_m)
+
+    @property
+    def airborne(self) -> bool:
+        return self.phase in AIRBORNE
+
+    @property
+    def done(self) -> bool:
+        return self._done
+
+    @property
+    def replans(self) -> int:
+        """Re-plans for sensed obstacles so far."""
+        return sum(1 for p in self.navigator.paths if p.reason == "replan")
+
+    # ---- inputs ---------------------------------------------------------------------------
+
+    def _link(self, connected: bool, now: float) -> None:
+        if connected != self._link_connected:
+            self._link_connected = connected
+            self._event(now, "link", "link restored" if connected else "link lost")
+
+    def _absorb_telemetry(self, inputs: TickInputs) -> None:
+        for sample in inputs.telemetry:
+            values = (sample.time_s, sample.roll_rad, sample.pitch_rad, sample.yaw_rad,
+                      sample.altitude_m, sample.vx_body_mps, sample.vy_body_mps, sample.vz_mps)
+            if not all(math.isfinite(v) for v in values):
+                self.counters.telemetry_rejected += 1
+                continue
+            self.counters.telemetry_used += 1
+            self.estimator.on_telemetry(sample.time_s, sample.vx_body_mps, sample.vy_body_mps,
+                                        sample.yaw_rad)
+            if self.supervisor is not None:
+                self.supervisor.observe_telemetry(sample.time_s)
+            self.telemetry = sample
+
+    def _absorb_fixes(self, fixes: Sequence[FixReport]) -> float | None:
+        newest: float | None = None
+        for report in fixes:
+            fix = report.fix
+            ok = False
+            if fix is None:
+                self.counters.fixes_none += 1
+            elif self.estimator.on_fix(report.capture_time_s, fix.x_m, fix.y_m, fix.yaw_rad,
+                                       fix.quality):
+                ok = True
+                self.counters.fixes_used += 1
+                newest = report.capture_time_s if newest is None else max(newest,
+                                                                            report.capture_time_s)
+            else:
+                self.counters.fixes_rejected += 1
+            if self.supervisor is not None and math.isfinite(report.capture_time_s):
+                self.supervisor.observe_fix(report.capture_time_s, ok)
+        return newest
+
+    def _absorb_ranges(self, inputs: TickInputs, now: float) -> None:
+        sensing = self.phase in (Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH)
+        estimate = self.estimator.estimate(now)
+        for sweep in inputs.ranges:
+            pose = self.estimator.pose_at(sweep.time_s)
+            if not sensing or estimate is None or not estimate.fresh or pose is None:
+                self.counters.ranges_ignored += 1
+                continue
+            self.counters.ranges_used += 1
+            if self.navigator.sense(pose, sweep):
+                self._obstacles_changed = True
+
+    def _on_action(self, result: ActionResult, now: float) -> None:
+        if result.kind == "takeoff":
+            if self.phase is not Phase.TAKEOFF:
+                return  # a take-off that ended after an abort: the landing goes on
+            if result.ok:
+                self.supervisor = SafetySupervisor(self.params.safety, self.fence, now)
+                self._hold(self.scenario.mission.start)
+                self._enter(Phase.ALTITUDE, now, "flying: climbing to "
+                            f"{self.scenario.mission.altitude_m:g} m")
+            else:
+                self._event(now, "failsafe", f"take-off failed: {result.message}")
+                self._land(now, "takeoff_failed")
+        elif result.kind == "emergency":
+            if not result.ok:
+                self._event(now, "failsafe", f"emergency stop not confirmed: {result.message}")
+            self._finish(now, "motors stopped" if result.ok else "emergency stop not confirmed")
+        elif self.phase is Phase.LANDING:
+            if not result.ok:
+                self._event(now, "failsafe", f"landing not confirmed: {result.message}")
+            self._finish(now, "landed" if result.ok else "landing not confirmed")
+
+    def _on_operator(self, command: OperatorCommand, now: float) -> None:
+        if isinstance(command, OperatorGoal):
+            problem = self.goal_problem(command)
+            if problem is not None:
+                self._event(now, "command", f"goal refused: {problem}",
+                            {"request_id": command.request_id})
+                return
+            self.navigator.goal = (command.x_m, command.y_m)
+            self.reached = False
+            self._event(now, "command", f"new goal ({command.x_m:g}, {command.y_m:g})",
+                        {"x_m": command.x_m, "y_m": command.y_m,
+                         "request_id": command.request_id})
+            if self.phase in (Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH):
+                self._plan(now, "goal")
+        elif isinstance(command, OperatorLand):
+            self._event(now, "command", "land", {"request_id": command.request_id})
+            if self.phase is Phase.CHECKS:
+                self._finish(now, "landed by the operator before take-off", "operator_land")
+            elif self.phase not in (Phase.LANDING, Phase.LANDED):
+                self._land(now, "reached" if self.reached else "operator_land")
+        elif isinstance(command, OperatorAbort):
+            self._event(now, "command", "abort", {"request_id": command.request_id})
+            if self.phase is Phase.CHECKS:
+                self._finish(now, "aborted before take-off", "aborted")
+            elif self.phase is Phase.TAKEOFF:
+                self._land(now, "aborted")
+            elif self.params.mission.abort_action == "emergency" and self.phase is not Phase.LANDED:
+                self.outcome = "aborted"
+                self._request = "emergency"
+                self._enter(Phase.LANDING, now, "aborted by the operator: motors stopped")
+            elif self.phase not in (Phase.LANDING, Phase.LANDED, Phase.ABORT):
+                self.outcome = "aborted"
+                self._hold_position(now)
+                self._enter(Phase.ABORT, now, "aborted by the operator: hovering, then landing")
+
+    # ---- the phases -----------------------------------------------------------------------
+
+    def _act(self, inputs: TickInputs, now: float) -> Command | None:
+        m = self.params.mission
+        if (self.takeoff_s is not None and self.phase in AIRBORNE - {Phase.LANDING}
+                and now - self.takeoff_s > m.mission_timeout_s):
+            self._event(now, "failsafe", f"mission longer than {m.mission_timeout_s:g} s")
+            self._land(now, "timeout")
+        self._vehicle_on_its_own(now)
+        phase = self.phase
+        if phase is Phase.CHECKS:
+            self._checks(inputs, now)
+            return None
+        if phase in (Phase.TAKEOFF, Phase.LANDING):
+            return HOVER  # the autopilot flies these; zero sticks keep its watchdog fed
+        if phase is Phase.LANDED:
+            return None
+        return self._fly(now)
+
+    def _vehicle_on_its_own(self, now: float) -> None:
+        """The vehicle's own failsafe (link loss, battery) lands it: follow it, and end the
+        mission once it reports it is on the ground."""
+        sample = self.telemetry
+        if (sample is None or now - sample.time_s > self._telemetry_stale_s()
+                or self.phase in (Phase.CHECKS, Phase.TAKEOFF, Phase.LANDED)):
+            return
+        state = sample.flight_state
+        if state is FlightState.LANDED:
+            if self.phase is not Phase.LANDING:
+                self._event(now, "failsafe", "the vehicle landed by itself")
+            self._finish(now, "the vehicle reports it is on the ground",
+                         "vehicle_landed" if self.phase is not Phase.LANDING else None)
+        elif state is FlightState.LANDING and self.phase is not Phase.LANDING:
+            self._event(now, "failsafe", "the vehicle is landing by itself")
+            if self.outcome is None:
+                self.outcome = "vehicle_failsafe"
+            self._enter(Phase.LANDING, now, f"landing ({self.outcome}), by the vehicle")
+
+    def _checks(self, inputs: TickInputs, now: float) -> None:
+        m = self.params.mission
+        problems = []
+        sample = self.telemetry
+        if sample is None or now - sample.time_s > self._telemetry_stale_s():
+            problems.append("no fresh telemetry")
+        elif sample.battery_pct is not None and sample.battery_pct < m.min_battery_pct:
+            problems.append(f"battery {sample.battery_pct:g} % < {m.min_battery_pct:g} %")
+        if inputs.frames_received == 0:
+            problems.append("no camera frames")
+        if not inputs.link_connected:
+            problems.append("link not connected")
+        if not problems:
+            self.takeoff_s = now
+            self._request = "takeoff"
+            self._enter(Phase.TAKEOFF, now, "checks passed: taking off")
+        elif now - self._phase_since_s > m.checks_timeout_s:
+            self._event(now, "failsafe", "pre-flight checks failed: " + ", ".join(problems))
+            self._finish(now, "checks failed: " + ", ".join(problems), "checks_failed")
+
+    def _fly(self, now: float) -> Command:
+        """ALTITUDE, FOLLOW, HOVER, NO_PATH, ABORT: the follower under the safety supervisor."""
+        m = self.params.mission
+        estimate = self.estimator.estimate(now)
+        if self.phase is Phase.FOLLOW and self._obstacles_changed and self.status is not None \
+                and self.navigator.blocked(self.status.previous_waypoint):
+            self._plan(now, "replan")
+        verdict = self._assess(now, estimate)
+        if verdict.action is Action.LAND:
+            self._land(now, "failsafe_" + verdict.reasons[0])
+            return HOVER
+        if self.phase is Phase.FOLLOW and "no_progress" in verdict.reasons:
+            self._no_path(now, "no progress along the path")
+        command = self._follow(estimate, blind=verdict.action >= Action.HOLD)
+        phase, since = self.phase, now - self._phase_since_s
+        if phase is Phase.ALTITUDE:
+            self._altitude(now, estimate, verdict)
+        elif phase is Phase.FOLLOW and self.status is not None and self.status.arrived:
+            self.reached = True
+            goal = self.navigator.goal
+            self._enter(Phase.HOVER, now, f"arrived at ({goal[0]:g}, {goal[1]:g})")
+        elif phase is Phase.HOVER and since >= m.arrival_hover_s:
+            self._land(now, "reached")
+        elif phase is Phase.NO_PATH and since >= m.no_path_land_after_s:
+            self._land(now, "no_path")
+        elif phase is Phase.ABORT and since >= m.abort_hover_s:
+            self._land(now, "aborted")
+        if self.phase is Phase.LANDING or verdict.action is Action.HOVER:
+            return HOVER
+        if verdict.action is Action.HOLD:
+            # No horizontal motion; the altitude loop keeps the altitude while it has
+            # fresh telemetry to act on.
+            fresh = "telemetry_stale" not in verdict.reasons
+            return Command(up=command.up if fresh else 0.0)
+        return command
+
+    def _altitude(self, now: float, estimate: Estimate | None, verdict: Verdict) -> None:
+        m = self.params.mission
+        sample = self.telemetry
+        level = (sample is not None and abs(sample.altitude_m - self.scenario.mission.altitude_m)
+                 <= m.altitude_tolerance_m)
+        if (level and estimate is not None and estimate.fresh and verdict.action is Action.NONE
+                and self.navigator.free(estimate.x_m, estimate.y_m)):
+            self._plan(now, "plan")
+        elif now - self._phase_since_s > m.altitude_timeout_s:
+            why = "no tile fix" if estimate is None or not estimate.fresh else "altitude"
+            self._event(now, "failsafe", f"altitude phase timed out ({why})")
+            self._land(now, "no_fix" if why == "no tile fix" else "altitude_not_reached")
+
+    def _assess(self, now: float, estimate: Estimate | None) -> Verdict:
+        assert self.supervisor is not None  # created when the take-off succeeded
+        moving = self.phase is Phase.FOLLOW and self._remaining_m() > (
+            self.params.mission.settle_radius_m)
+        if self.status is not None and self.phase is Phase.FOLLOW:
+            self.supervisor.observe_progress(now, self.status.progress * self._path_length_m)
+        x, y = (estimate.x_m, estimate.y_m) if estimate is not None else _NAN_XY
+        verdict = self.supervisor.assess(now, x, y, moving=moving)
+        if verdict.action != self.verdict.action:
+            what = verdict.action.name.lower()
+            message = (f"{what}: {', '.join(verdict.reasons)}" if verdict.action is not Action.NONE
+                       else f"resumed (was {self.verdict.action.name.lower()}: "
+                            f"{', '.join(self.verdict.reasons)})")
+            self._event(now, "failsafe", message, {"action": what,
+                                                   "reasons": list(verdict.reasons)})
+        self.verdict = verdict
+        return verdict
+
+    def _remaining_m(self) -> float:
+        """Path length still ahead of the drone's projection."""
+        if self.status is None:
+            return math.inf
+        return (1.0 - self.status.progress) * self._path_length_m
+
+    def _follow(self, estimate: Estimate | None, *, blind: bool) -> Command:
+        assert self.follower is not None  # created when the take-off succeeded
+        sample = self.telemetry
+        altitude = sample.altitude_m if sample is not None else math.nan
+        climb = sample.vz_mps if sample is not None else None
+        if estimate is None or blind:
+            yaw = estimate.yaw_rad if estimate is not None else (
+                sample.yaw_rad if sample is not None else math.nan)
+            command, self.status = self.follower.update(_NAN_XY, yaw, _NAN_XY, altitude,
+                                                        climb_rate_mps=climb)
+        else:
+            command, self.status = self.follower.update(
+                (estimate.x_m, estimate.y_m), estimate.yaw_rad,
+                (estimate.vx_mps, estimate.vy_mps), altitude, climb_rate_mps=climb)
+        return command
+
+    def _hold(self, point: tuple[float, float]) -> None:
+        """The follower holds `point` (clipped to the geofence) at the mission altitude."""
+        hold = WaypointPath((self.fence.clip(*point),), self.scenario.mission.altitude_m,
+                            self.params.mission.cruise_speed_mps)
+        if self.follower is None:
+            self.follower = PathFollower(hold, self.control, self.plant)
+        else:
+            self.follower.replace_path(hold)
+        self.status = None
+
+    def _plan(self, now: float, reason: PathReason) -> None:
+        estimate = self.estimator.estimate(now)
+        if estimate is None or not estimate.fresh:
+            self._no_path(now, "no fresh pose to plan from")
+            return
+        designed = self.navigator.plan((estimate.x_m, estimate.y_m), now - self.start_s, reason)
+        if designed is None:
+            plan = self.navigator.last_plan
+            why = f"{plan.outcome}: {plan.reason}" if plan is not None else "no plan"
+            self._no_path(now, why)
+            return
+        self._fly_path(designed)
+        self.reached = False
+        details = {"revision": designed.revision, "reason": reason,
+                   "waypoints": len(designed.waypoints), "plan_ms": round(designed.plan_ms, 3),
+                   "x_m": estimate.x_m, "y_m": estimate.y_m}
+        if reason == "replan":
+            self._event(now, "replan", f"re-planned around a sensed obstacle (path "
+                        f"{designed.revision})", details)
+        if self.phase is not Phase.FOLLOW:
+            self._enter(Phase.FOLLOW, now, f"path {designed.revision} ({reason}): "
+                        f"{len(designed.waypoints)} waypoints", details)
+
+    def _fly_path(self, designed: DesignedPath) -> None:
+        assert self.follower is not None
+        self.follower.replace_path(WaypointPath(designed.waypoints,
+                                                self.scenario.mission.altitude_m,
+                                                self.params.mission.cruise_speed_mps))
+        self.status = None
+        self._path_length_m = _length_m(designed.waypoints)
+        self._path_changed = True
+        if self.supervisor is not None:
+            self.supervisor.reset_progress()  # progress is measured along this path now
+
+    def _no_path(self, now: float, why: str) -> None:
+        self._event(now, "failsafe", f"NO_PATH: {why}: hovering")
+        if self.phase is not Phase.NO_PATH:
+            self._hold_position(now)
+            self._enter(Phase.NO_PATH, now, f"no path ({why})")
+
+    def _hold_position(self, now: float) -> None:
+        """Hold where the drone is (where the estimate says; the current hold without one)."""
+        estimate = self.estimator.estimate(now)
+        if estimate is not None and estimate.fresh:
+            self._hold((estimate.x_m, estimate.y_m))
+        self._path_length_m = 0.0
+
+    def _land(self, now: float, outcome: str) -> None:
+        if self.phase in (Phase.LANDING, Phase.LANDED):
+            return
+        if self.outcome is None:
+            self.outcome = outcome
+        self._request = "land"
+        self._enter(Phase.LANDING, now, f"landing ({self.outcome})")
+
+    def _finish(self, now: float, why: str, outcome: str | None = None) -> None:
+        if self.outcome is None:
+            self.outcome = outcome or "landed"
+        self.landed_s = now
+        self._done = True
+        self._enter(Phase.LANDED, now, why)
+
+    def _enter(self, phase: Phase, now: float, message: str,
+               details: Mapping[str, object] | None = None) -> None:
+        self.phase = phase
+        self._phase_since_s = now
+        self._event(now, "phase", f"{phase.value}: {message}",
+                    {"phase": phase.value, **(details or {})})
+
+    def _event(self, now: float, kind: EventKind, message: str,
+               details: Mapping[str, object] | None = None) -> None:
+        self._events.append(MissionEvent(now - self.start_s, kind, message, dict(details or {})))
+
+    def _telemetry_stale_s(self) -> float:
+        s = self.params.safety
+        return s.telemetry_stale_periods / s.telemetry_rate_hz
+
+    # ---- the record -----------------------------------------------------------------------
+
+    def _record(self, now: float, command: Command | None, inputs: TickInputs,
+                ) -> dict[str, object]:
+        estimate = self.estimator.estimate(now)
+        sample = self.telemetry
+        status = self.status if self.phase in (Phase.FOLLOW, Phase.HOVER) else None
+        path = self.navigator.path
+        return {
+            "kind": "tick",
+            "t_s": now - self.start_s,
+            "phase": self.phase.value,
+            "action": self.verdict.action.name.lower(),
+            "reasons": list(self.verdict.reasons),
+            "telemetry": None if sample is None else {
+                "age_s": now - sample.time_s, "altitude_m": sample.altitude_m,
+                "roll_rad": sample.roll_rad, "pitch_rad": sample.pitch_rad,
+                "yaw_rad": sample.yaw_rad, "vx_body_mps": sample.vx_body_mps,
+                "vy_body_mps": sample.vy_body_mps, "vz_mps": sample.vz_mps,
+                "battery_pct": sample.battery_pct, "flight_state": sample.flight_state.value,
+                "samples": len(inputs.telemetry)},
+            "fixes": [None if r.fix is None else {
+                "capture_t_s": r.capture_time_s - self.start_s, "x_m": r.fix.x_m,
+                "y_m": r.fix.y_m, "yaw_rad": r.fix.yaw_rad, "quality": r.fix.quality,
+                "tiles": r.fix.tiles_seen, "compute_ms": r.compute_ms} for r in inputs.fixes],
+            "ranges": len(inputs.ranges),
+            "estimate": None if estimate is None else {
+                "x_m": estimate.x_m, "y_m": estimate.y_m, "yaw_rad": estimate.yaw_rad,
+                "vx_mps": estimate.vx_mps, "vy_mps": estimate.vy_mps,
+                "sigma_m": estimate.sigma_m, "fix_age_s": estimate.fix_age_s,
+                "fresh": estimate.fresh},
+            "path_revision": path.revision if path is not None else 0,
+            "goal": list(self.navigator.goal),
+            "follower": None if status is None else {
+                "path_error_m": status.path_error_m, "progress": status.progress,
+                "distance_to_goal_m": status.distance_to_goal_m,
+                "reference_xy_m": list(status.reference_xy_m), "arrived": status.arrived},
+            "command": None if command is None else [command.forward, command.left, command.up,
+                                                     command.yaw_ccw],
+            "request": self._request,
+        }
+
+
+def _length_m(waypoints: tuple[tuple[float, float], ...]) -> float:
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1])
+               for a, b in pairwise(waypoints))

@@ -1,0 +1,147 @@
+"""The flight's map and its designed paths: plan, sense, re-plan (the paper's Fig. 8 in flight).
+
+The navigator knows the room and its known obstacles (red), accumulates the obstacles the
+range sensor finds (`ObstacleMap`: black, then orange once sensed) and designs paths with the
+planner (`plan_path`, MPFM with the global layer by default). A sensed obstacle that enters
+the remaining path's inflated corridor (closer than the safety margin, `path_blocked`) makes
+the path obsolete: the mission re-plans from where the drone is. Every path is kept with its
+revision, reason and time, for the bus, the log and the flight plot.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from groundstation.flight.obstacle_map import Box, ObstacleMap, ObstacleMapParams
+from groundstation.planning import PlannerParams, PlanResult, path_blocked, plan_path
+from groundstation.planning.geometry import BoxLike, Point
+from groundstation.planning.obstacle_model import Workspace
+from groundstation.scenario import Scenario
+from groundstation.types import RangeReading
+
+PathReason = str
+"""Why a path was designed: "plan" (the first), "replan" (around a sensed obstacle) or
+"goal" (an operator's new goal): the `reason` of the bus's path payload."""
+
+
+@dataclass(frozen=True, slots=True)
+class DesignedPath:
+    """One designed path of the flight."""
+
+    revision: int  # 1 for the first
+    time_s: float  # when it was designed, since the flight started
+    reason: PathReason
+    waypoints: tuple[Point, ...]
+    goal: Point
+    plan_ms: float  # how long the planner took
+
+
+class Navigator:
+    """Known map, sensed obstacles, the goal and the paths designed so far."""
+
+    def __init__(self, scenario: Scenario, planner: PlannerParams,
+                 map_params: ObstacleMapParams) -> None:
+        self.scenario = scenario
+        self.planner = planner
+        room = scenario.room
+        self.known = tuple(Box(o.x_m, o.y_m, o.width_m, o.depth_m)
+                           for o in scenario.known_obstacles)
+        self.obstacle_map = ObstacleMap(
+            Box(room.x_min_m, room.y_min_m, room.x_max_m - room.x_min_m,
+                room.y_max_m - room.y_min_m), self.known, map_params)
+        self.sensed: tuple[Box, ...] = ()
+        self.goal: Point = scenario.mission.goal
+        self.paths: list[DesignedPath] = []
+        self.last_plan: PlanResult | None = None
+
+    @property
+    def path(self) -> DesignedPath | None:
+        return self.paths[-1] if self.paths else None
+
+    def sense(self, pose: tuple[float, float, float], sweep: RangeReading) -> bool:
+        """Add one range sweep seen from `pose` (x_m, y_m, yaw_rad); True when the sensed
+        obstacles changed."""
+        if not self.obstacle_map.add_scan(*pose, sweep.hits()):
+            return False
+        self.sensed = tuple(self.obstacle_map.boxes())
+        return True
+
+    def blocked(self, from_waypoint: int) -> bool:
+        """Whether a sensed obstacle enters the corridor of the current path's remainder."""
+        current = self.path
+        if current is None:
+            return False
+        remaining = current.waypoints[max(0, from_waypoint):]
+        margin = self.planner.safety_margin_m
+        return any(path_blocked(remaining, box, margin) for box in self.sensed)
+
+    def plan(self, start: Point, time_s: float, reason: PathReason) -> DesignedPath | None:
+        """Design a path from `start` to the goal around every obstacle known now; None (and
+        `last_plan` says why) when the planner did not reach the goal."""
+        began = time.perf_counter()
+        result = plan_path(self.scenario.room, [*self.known, *self.sensed], start, self.goal,
+                           self.planner)
+        plan_ms = (time.perf_counter() - began) * 1000.0
+        self.last_plan = result
+        if not result.reached:
+            return None
+        designed = DesignedPath(len(self.paths) + 1, time_s, reason,
+                                self._to_goal(result.waypoints), self.goal, plan_ms)
+        self.paths.append(designed)
+        return designed
+
+    def _to_goal(self, waypoints: tuple[Point, ...]) -> tuple[Point, ...]:
+        """A reached plan ends within the planner's goal tolerance of the goal; the drone is
+        to hover on the goal itself, so the last short step to it is added when it is clear."""
+        last = np.array(waypoints[-1])
+        goal = np.array(self.goal)
+        if np.allclose(last, goal):
+            return waypoints
+        workspace = self._workspace()
+        if workspace.segments_clear(last[None, :], goal[None, :])[0]:
+            return (*waypoints, self.goal)
+        return waypoints
+
+    def _workspace(self) -> Workspace:
+        return Workspace.build(self.scenario.room, [*self.known, *self.sensed],
+                               self.planner.safety_margin_m, self.planner.obstacle_spacing_m)
+
+    def free(self, x_m: float, y_m: float) -> bool:
+        """Whether (x_m, y_m) is outside every safety region (a path may start there)."""
+        return bool(self._workspace().clearance(np.array([[x_m, y_m]]))[0] >= 0.0)
+
+    def goal_problem(self, x_m: float, y_m: float) -> str | None:
+        """Why (x_m, y_m) cannot be a goal (outside the room, in a safety region), or None."""
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            return "the goal is not a finite position"
+        room = self.scenario.room
+        if not (room.x_min_m <= x_m <= room.x_max_m and room.y_min_m <= y_m <= room.y_max_m):
+            return (f"({x_m:g}, {y_m:g}) is outside the room [{room.x_min_m:g}, "
+                    f"{room.x_max_m:g}] x [{room.y_min_m:g}, {room.y_max_m:g}] m")
+        if not self.free(x_m, y_m):
+            return (f"({x_m:g}, {y_m:g}) is closer than the safety margin "
+                    f"({self.planner.safety_margin_m:g} m) to a wall or an obstacle")
+        return None
+
+    def sensed_unknown(self) -> tuple[int, ...]:
+        """Indices into `scenario.obstacles` of the unknown obstacles sensed so far."""
+        return touched_unknown(self.scenario, self.sensed, self.obstacle_map.params.cell_m)
+
+
+def touched_unknown(scenario: Scenario, sensed: Sequence[BoxLike], slack_m: float,
+                    ) -> tuple[int, ...]:
+    """Indices into `scenario.obstacles` of the unknown obstacles that a sensed box touches
+    (within `slack_m`, a cell of the obstacle map): drawn orange instead of black."""
+
+    def touch(a: BoxLike, b: BoxLike) -> bool:
+        return (a.x_m - slack_m <= b.x_m + b.width_m and b.x_m <= a.x_m + a.width_m + slack_m
+                and a.y_m - slack_m <= b.y_m + b.depth_m
+                and b.y_m <= a.y_m + a.depth_m + slack_m)
+
+    return tuple(i for i, obstacle in enumerate(scenario.obstacles)
+                 if not obstacle.known and any(touch(obstacle, box) for box in sensed))

@@ -1,0 +1,183 @@
+"""The pure mission, tick by tick with inputs written by hand: the phases, the operator's
+commands, bad data counted. (Whole flights against the emulator are in tests/flight.)"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import pytest
+
+from groundstation.control.params import ControlParams
+from groundstation.control.plant import PlantParams
+from groundstation.flight.mission import Mission
+from groundstation.flight.params import MissionParams, RuntimeParams
+from groundstation.flight.tick_io import ActionResult, FixReport, Phase, TickInputs, TickOutput
+from groundstation.localization.localizer import Fix
+from groundstation.scenario import Scenario, load_scenario
+from groundstation.types import (
+    Command,
+    FlightState,
+    OperatorAbort,
+    OperatorCommand,
+    OperatorGoal,
+    OperatorLand,
+    Telemetry,
+)
+from tests.conftest import CONFIGS
+
+TICK_S = 1 / 15
+
+
+def scenario() -> Scenario:
+    return load_scenario(CONFIGS / "fig14_room.toml")
+
+
+def mission(**changes: Any) -> Mission:
+    params = RuntimeParams(mission=replace(MissionParams(), **changes))
+    room = scenario()
+    return Mission(room, params, ControlParams(), PlantParams(), room.planner, start_s=100.0)
+
+
+def sample(t_s: float, *, altitude_m: float = 0.0, state: FlightState = FlightState.LANDED,
+           battery_pct: float | None = 90.0, vx: float = 0.0) -> Telemetry:
+    return Telemetry(time_s=t_s, roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0,
+                     altitude_m=altitude_m, vx_body_mps=vx, vy_body_mps=0.0, vz_mps=0.0,
+                     battery_pct=battery_pct, armed=state is not FlightState.LANDED,
+                     flight_state=state)
+
+
+def fix_at(t_s: float, x_m: float = 0.5, y_m: float = 0.5) -> FixReport:
+    return FixReport(t_s, 0, Fix(x_m, y_m, 0.0, 1.2, 0.9, (1, 1), 1), 1.0)
+
+
+def step(m: Mission, t_s: float, *, flying: bool, frames: int = 10, fix: bool = True,
+         commands: tuple[OperatorCommand, ...] = (),
+         actions: tuple[ActionResult, ...] = ()) -> TickOutput:
+    state = FlightState.FLYING if flying else FlightState.LANDED
+    telemetry = [sample(t_s, altitude_m=1.2 if flying else 0.0, state=state)]
+    return m.step(TickInputs(now_s=t_s, telemetry=telemetry,
+                             fixes=[fix_at(t_s)] if fix else [], commands=commands,
+                             actions=actions, frames_received=frames))
+
+
+def airborne(m: Mission) -> float:
+    """Checks, take-off, altitude: returns the time of the first FOLLOW tick."""
+    out = step(m, 100.0, flying=False)
+    assert out.request == "takeoff" and m.phase is Phase.TAKEOFF and out.command is None
+    out = step(m, 100.0 + TICK_S, flying=False)
+    assert out.command is not None and not any(vars_of(out.command))  # HOVER, taking off
+    out = step(m, 100.0 + 2 * TICK_S, flying=True, actions=(ActionResult("takeoff", True),))
+    assert phase_of(m) is Phase.FOLLOW and out.path_changed
+    return 100.0 + 2 * TICK_S
+
+
+def phase_of(m: Mission) -> Phase:
+    """Read through a function: mypy would keep `m.phase` narrowed across `step`."""
+    return m.phase
+
+
+def vars_of(command: Command) -> tuple[float, ...]:
+    return (command.forward, command.left, command.up, command.yaw_ccw)
+
+
+def test_checks_wait_for_telemetry_and_frames_then_take_off() -> None:
+    m = mission()
+    out = m.step(TickInputs(now_s=100.0, frames_received=0))
+    assert (m.phase, out.request, out.command) == (Phase.CHECKS, None, None)
+    out = step(m, 100.1, flying=False, frames=0)
+    assert m.phase is Phase.CHECKS  # telemetry but no camera yet
+    out = step(m, 100.2, flying=False, frames=1)
+    assert (m.phase, out.request) == (Phase.TAKEOFF, "takeoff")
+    assert [e.kind for e in out.events] == ["phase"]
+
+
+def test_a_low_battery_fails_the_checks_at_their_timeout() -> None:
+    m = mission(checks_timeout_s=1.0)
+    for k in range(20):
+        t = 100.0 + k * TICK_S
+        out = m.step(TickInputs(now_s=t, telemetry=[sample(t, battery_pct=12.0)],
+                                frames_received=5))
+        assert out.request is None
+    assert m.done and m.outcome == "checks_failed" and m.phase is Phase.LANDED
+    assert m.takeoff_s is None
+
+
+def test_a_refused_take_off_lands_and_says_why() -> None:
+    m = mission()
+    step(m, 100.0, flying=False)
+    out = step(m, 100.1, flying=False, actions=(ActionResult("takeoff", False, "denied"),))
+    assert out.request == "land"  # in case it is in the air after all ...
+    assert any("denied" in e.message for e in out.events)
+    # ... but the vehicle says it is on the ground: the mission is over.
+    assert out.done and (m.phase, m.outcome) == (Phase.LANDED, "takeoff_failed")
+
+
+def test_the_first_plan_starts_where_the_drone_is_and_ends_on_the_goal() -> None:
+    m = mission()
+    airborne(m)
+    path = m.navigator.path
+    assert path is not None and path.revision == 1 and path.reason == "plan"
+    assert path.waypoints[0] == pytest.approx((0.5, 0.5))
+    assert path.waypoints[-1] == m.scenario.mission.goal
+
+
+def test_operator_goals_are_checked_then_flown() -> None:
+    m = mission()
+    t = airborne(m)
+    assert "outside the room" in (m.goal_problem(OperatorGoal("drone1", 5.0, 1.0)) or "")
+    assert "safety margin" in (m.goal_problem(OperatorGoal("drone1", 2.6, 0.6)) or "")
+    out = step(m, t + TICK_S, flying=True, commands=(OperatorGoal("drone1", 2.0, 2.5, "op"),))
+    path = m.navigator.path
+    assert path is not None and (path.revision, path.reason) == (2, "goal")
+    assert path.waypoints[-1] == (2.0, 2.5) and out.path_changed
+    assert any(e.kind == "command" and e.details["request_id"] == "op" for e in out.events)
+
+
+def test_land_and_abort_from_the_operator() -> None:
+    m = mission()
+    t = airborne(m)
+    out = step(m, t + TICK_S, flying=True, commands=(OperatorLand("drone1"),))
+    assert (m.phase, out.request, m.outcome) == (Phase.LANDING, "land", "operator_land")
+    assert m.goal_problem(OperatorGoal("drone1", 2.0, 2.0)) is not None  # no goals now
+
+    m = mission(abort_action="land", abort_hover_s=1.0)
+    t = airborne(m)
+    step(m, t + TICK_S, flying=True, commands=(OperatorAbort("drone1"),))
+    assert m.phase is Phase.ABORT
+    requests = [step(m, t + k * TICK_S, flying=True).request for k in range(2, 20)]
+    assert requests.count("land") == 1 and requests.index("land") == 14  # after 1 s
+    assert m.outcome == "aborted"
+
+
+def test_abort_is_an_emergency_stop_by_default() -> None:
+    m = mission()
+    t = airborne(m)
+    out = step(m, t + TICK_S, flying=True, commands=(OperatorAbort("drone1"),))
+    assert (m.phase, out.request, m.outcome) == (Phase.LANDING, "emergency", "aborted")
+    m.step(TickInputs(now_s=t + 2 * TICK_S, actions=[ActionResult("emergency", True)]))
+    assert m.phase is Phase.LANDED and m.outcome == "aborted"
+
+
+def test_non_finite_telemetry_and_fixes_are_dropped_and_counted() -> None:
+    m = mission()
+    t = airborne(m)
+    bad = replace(sample(t + TICK_S, altitude_m=math.nan, state=FlightState.FLYING))
+    nan_fix = FixReport(t + TICK_S, 1, Fix(math.nan, 0.5, 0.0, 1.2, 0.9, (1, 1), 1), 1.0)
+    out = m.step(TickInputs(now_s=t + TICK_S, telemetry=[bad], fixes=[nan_fix, fix_at(t)],
+                            frames_received=20))
+    assert m.counters.telemetry_rejected == 1 and m.counters.fixes_rejected == 1
+    assert out.command is not None and out.command.is_finite()
+    assert m.telemetry is not None and math.isfinite(m.telemetry.altitude_m)
+
+
+def test_a_vehicle_that_lands_by_itself_ends_the_mission() -> None:
+    m = mission()
+    t = airborne(m)
+    landing = sample(t + TICK_S, altitude_m=0.8, state=FlightState.LANDING)
+    m.step(TickInputs(now_s=t + TICK_S, telemetry=[landing], fixes=[fix_at(t + TICK_S)],
+                      frames_received=20))
+    assert (m.phase, m.outcome) == (Phase.LANDING, "vehicle_failsafe")
+    out = step(m, t + 2 * TICK_S, flying=False)
+    assert out.done and m.phase is Phase.LANDED
