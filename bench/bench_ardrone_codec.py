@@ -15,13 +15,10 @@
 
 from __future__ import annotations
 
-import math
 import random
 import struct
 import sys
-import time
 import warnings
-from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -29,8 +26,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from bench.timing import per_call_s, timed, versus
 from groundstation.link.ardrone.at import (
-    AtParser,
     AtWriter,
     Pcmd,
     Ref,
@@ -47,6 +44,7 @@ from groundstation.link.ardrone.navdata import (
 from groundstation.link.ardrone.pave import PaveSplitter, pave_for_h264
 from groundstation.link.h264 import H264Decoder, H264Encoder
 from groundstation.types import Command
+from sim_bridge.ardrone.at_parser import AtParser
 from tests.link.ardrone.test_navdata_reliability import CORRUPTIONS
 
 with warnings.catch_warnings():
@@ -58,20 +56,12 @@ TICK_S = 1 / 15
 FRAME_PERIOD_S = 1 / 30
 
 
-def per_call_s(function: Callable[[], object], *, repeat: int = 5, number: int = 2000) -> float:
-    """Best-of-`repeat` mean time of one call."""
-    best = math.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        for _ in range(number):
-            function()
-        best = min(best, (time.perf_counter() - start) / number)
-    return best
+REPEAT = 5  # timed runs of each figure, the best kept
+CALLS = 2000  # calls per run unless a figure says otherwise
 
 
 def report(name: str, ours_s: float, baseline_name: str, baseline_s: float) -> None:
-    print(f"{name:44s} {ours_s * 1e6:9.2f} us  = {ours_s / baseline_s:7.3g} x {baseline_name} "
-          f"({baseline_s * 1e6:.2f} us)")
+    print(versus(name, ours_s, baseline_name, baseline_s))
 
 
 def bench_navdata() -> None:
@@ -80,20 +70,18 @@ def bench_navdata() -> None:
                for s in range(1, 200_001)]
     decoder = NavdataDecoder()
     feed = iter(packets)
-    ours = per_call_s(lambda: decoder.decode(next(feed)), number=20_000)
+    ours = per_call_s(lambda: decoder.decode(next(feed)), calls=20_000, repeat=REPEAT)
     header = struct.Struct("<IIII")
-    baseline = per_call_s(lambda: header.unpack_from(packets[0]), number=20_000)
+    baseline = per_call_s(lambda: header.unpack_from(packets[0]), calls=20_000, repeat=REPEAT)
     report("navdata demo packet decode", ours, "struct.unpack(header)", baseline)
-    theirs = per_call_s(lambda: NavData(packets[0]), number=5_000)
+    theirs = per_call_s(lambda: NavData(packets[0]), calls=5_000, repeat=REPEAT)
     report("navdata demo packet decode", ours, "pyardrone NavData", theirs)
 
     rng = random.Random(1)
     bad = [CORRUPTIONS[i % len(CORRUPTIONS)](rng, packets[i]) for i in range(50_000)]
     fuzz_decoder = NavdataDecoder()
-    start = time.perf_counter()
-    for packet in bad:
-        fuzz_decoder.decode(packet)
-    fuzz_s = (time.perf_counter() - start) / len(bad)
+    feed = iter(bad)
+    fuzz_s = per_call_s(lambda: fuzz_decoder.decode(next(feed)), calls=len(bad))
     assert fuzz_decoder.counters.accepted == 0
     report("R2: 50,000 bad packets, per packet", fuzz_s, "good-packet decode", ours)
 
@@ -101,16 +89,17 @@ def bench_navdata() -> None:
 def bench_at() -> None:
     pcmd = Pcmd(1, -0.8, 0.5, 0.0, 0.25)
     theirs_pcmd = pyat.PCMD(1, -0.8, 0.5, 0.0, 0.25)
-    ours = per_call_s(lambda: encode_command(pcmd, 123456))
-    theirs = per_call_s(lambda: theirs_pcmd._pack(123456))
+    ours = per_call_s(lambda: encode_command(pcmd, 123456), calls=CALLS, repeat=REPEAT)
+    theirs = per_call_s(lambda: theirs_pcmd._pack(123456), calls=CALLS, repeat=REPEAT)
     report("AT PCMD encode", ours, "pyardrone PCMD._pack", theirs)
     writer = AtWriter()
     command = Command(forward=0.3, left=-0.1, up=0.0, yaw_ccw=0.2)
-    cycle = per_call_s(lambda: writer.pack([Ref(takeoff=True), pcmd_from_command(command)]))
+    cycle = per_call_s(lambda: writer.pack([Ref(takeoff=True), pcmd_from_command(command)]),
+                       calls=CALLS, repeat=REPEAT)
     report("AT 30 Hz cycle (REF + PCMD) pack", cycle, "pyardrone PCMD._pack", theirs)
     datagram = b"".join(writer.pack([Ref(takeoff=True), pcmd]))
     parser = AtParser()
-    parse = per_call_s(lambda: parser.feed(datagram))
+    parse = per_call_s(lambda: parser.feed(datagram), calls=CALLS, repeat=REPEAT)
     report("AT datagram (REF + PCMD) parse", parse, "our PCMD encode", ours)
 
 
@@ -119,27 +108,29 @@ def bench_video() -> None:
     images = [np.asarray(128 + 60 * np.sin((x + 4 * i) / 11.0) * np.cos(y / 17.0), np.uint8)
               for i in range(120)]
     encoder = H264Encoder()
-    start = time.perf_counter()
-    payloads = [encoder.encode(image) for image in images]
-    encode_s = (time.perf_counter() - start) / len(images)
+    payloads, encode_all_s = timed(lambda: [encoder.encode(image) for image in images])
+    encode_s = encode_all_s / len(images)
     stream = b"".join(pave_for_h264(p, frame_number=i, timestamp_ms=33 * i, width=320,
                                     height=240) for i, p in enumerate(payloads))
     frames = PaveSplitter().feed(stream)
-    best = math.inf
-    for _ in range(5):
+
+    def decode_all() -> H264Decoder:  # a fresh decoder: the stream from its first IDR
         decoder = H264Decoder()
-        start = time.perf_counter()
         for frame in frames:
             decoder.decode(frame)
-        best = min(best, (time.perf_counter() - start) / len(frames))
-        assert decoder.counters.images == len(frames)
+        return decoder
+
+    assert decode_all().counters.images == len(frames)
+    best = per_call_s(decode_all, calls=1, repeat=REPEAT) / len(frames)
     jpeg = cv2.imencode(".jpg", images[0], [cv2.IMWRITE_JPEG_QUALITY, 90])[1]
-    jpeg_s = per_call_s(lambda: cv2.imdecode(jpeg, cv2.IMREAD_GRAYSCALE), number=300)
+    jpeg_s = per_call_s(lambda: cv2.imdecode(jpeg, cv2.IMREAD_GRAYSCALE), calls=300,
+                        repeat=REPEAT)
     report("H.264 decode, 320x240 frame", best, "cv2.imdecode JPEG q90", jpeg_s)
-    report("H.264 decode, 320x240 frame", best, "control tick 66.7 ms", TICK_S)
-    report("H.264 encode (emulator), 320x240 frame", encode_s, "frame period 33.3 ms",
+    report("H.264 decode, 320x240 frame", best, "the control tick", TICK_S)
+    report("H.264 encode (emulator), 320x240 frame", encode_s, "the frame period",
            FRAME_PERIOD_S)
-    split_s = per_call_s(lambda: PaveSplitter().feed(stream), number=20) / len(frames)
+    split_s = per_call_s(lambda: PaveSplitter().feed(stream), calls=20,
+                         repeat=REPEAT) / len(frames)
     report("PaVE split, per frame", split_s, "H.264 decode", best)
 
 

@@ -2,7 +2,7 @@
 
     python bench/bench_ardrone_link.py [--seconds 8]
 
-The emulator (`sim_bridge.ardrone_vehicle`) and the ground station's adapter
+The emulator (`sim_bridge.ardrone`) and the ground station's adapter
 (`ArdroneUdpLink`) run in this process, in real time, over loopback sockets; the drone takes
 off in the default scenario and hovers while turning slowly, so the camera streams real,
 changing P frames.
@@ -24,7 +24,7 @@ import argparse
 import asyncio
 import statistics
 import sys
-import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -33,12 +33,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from groundstation.link.ardrone.adapter import ArdroneParams, ArdroneUdpLink
-from groundstation.link.ardrone.pave import PaveSplitter
+from bench.timing import elapsed_s, percentiles, timed, versus
+from groundstation.link.ardrone.adapter import ArdroneUdpLink
+from groundstation.link.ardrone.params import ArdroneParams
+from groundstation.link.ardrone.pave import PaveFrame, PaveSplitter
 from groundstation.link.h264 import H264Decoder
 from groundstation.scenario import load_scenario
 from groundstation.types import CameraFrame, Command
-from sim_bridge.ardrone_vehicle import open_ardrone
+from sim_bridge.ardrone.endpoint import open_ardrone
 from sim_bridge.clock import RealTimeClock
 from sim_bridge.config import sim_config_from_scenario
 from sim_bridge.drone import SimDrone
@@ -47,11 +49,6 @@ from sim_bridge.runner import Runner
 SCENARIO = Path(__file__).resolve().parent.parent / "configs" / "fig14_room.toml"
 CONTROL_PERIOD_S = 1 / 15
 JPEG_QUALITY = 85
-
-
-def percentiles(values: list[float]) -> tuple[float, float, float]:
-    ordered = sorted(values)
-    return (statistics.median(ordered), ordered[int(0.95 * (len(ordered) - 1))], ordered[-1])
 
 
 async def record_stream(port: int, into: bytearray, stop: asyncio.Event) -> None:
@@ -124,22 +121,21 @@ def decode_costs(stream: bytes) -> tuple[list[float], list[float], int]:
     splitter, decoder = PaveSplitter(), H264Decoder()
     h264_s: list[float] = []
     images: list[np.ndarray] = []
-    for frame in splitter.feed(stream):
-        start = time.perf_counter()
+
+    def to_bgr(frame: PaveFrame) -> list[np.ndarray]:  # as the link hands it out
         greys = decoder.decode(frame)
-        for grey in greys:  # as the link hands it out: BGR
+        for grey in greys:
             cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
-        elapsed = time.perf_counter() - start
+        return greys
+
+    for frame in splitter.feed(stream):
+        greys, elapsed = timed(partial(to_bgr, frame))
         if greys:
             h264_s.append(elapsed)
             images.append(greys[0])
     jpegs = [cv2.imencode(".jpg", im, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])[1]
              for im in images]
-    jpeg_s: list[float] = []
-    for data in jpegs:
-        start = time.perf_counter()
-        cv2.imdecode(data, cv2.IMREAD_COLOR)
-        jpeg_s.append(time.perf_counter() - start)
+    jpeg_s = [elapsed_s(partial(cv2.imdecode, data, cv2.IMREAD_COLOR)) for data in jpegs]
     return h264_s, jpeg_s, len(stream) // max(1, len(images))
 
 
@@ -153,22 +149,22 @@ def main() -> None:
           f"(control period {CONTROL_PERIOD_S * ms:.1f} ms):")
     for key, what in (("decoded", "render -> decoded frame handed out"),
                       ("received", "render -> bytes received")):
-        p50, p95, worst = percentiles(figures[key])
+        p50, p95, worst = percentiles(figures[key], (50, 95, 100))
         print(f"  {what:36s} p50 {p50 * ms:6.2f} ms ({p50 / CONTROL_PERIOD_S:.3f} x period), "
               f"p95 {p95 * ms:6.2f} ms ({p95 / CONTROL_PERIOD_S:.3f} x), max {worst * ms:6.2f} ms")
     errors = [abs(e) for e in figures["stamp"]]
-    p50, p95, worst = percentiles(errors)
+    p50, p95, worst = percentiles(errors, (50, 95, 100))
     print(f"  capture_time_s - true render time: p50 {p50 * ms:.2f} ms, p95 {p95 * ms:.2f} ms "
           f"({p95 / (1 / 30):.3f} x the 33.3 ms frame period), max {worst * ms:.2f} ms")
     h264_s, jpeg_s, bytes_per_frame = decode_costs(stream)
     h264_mean, jpeg_mean = statistics.fmean(h264_s), statistics.fmean(jpeg_s)
     print(f"decode cost per frame over {len(h264_s)} frames of the flight's stream "
           f"({bytes_per_frame} bytes each on average):")
-    print(f"  H.264 (PaVE payload -> BGR)  mean {h264_mean * ms:.3f} ms, "
-          f"p95 {percentiles(h264_s)[1] * ms:.3f} ms")
-    print(f"  JPEG q{JPEG_QUALITY} baseline (cv2.imdecode) mean {jpeg_mean * ms:.3f} ms")
-    print(f"  ratio H.264 / JPEG {h264_mean / jpeg_mean:.2f}; H.264 as a share of the control "
-          f"period {h264_mean / CONTROL_PERIOD_S:.4f}")
+    print(f"  H.264 (PaVE payload -> BGR) p95 {percentiles(h264_s, (95,))[0] * ms:.3f} ms")
+    print("  " + versus("H.264 mean", h264_mean, f"JPEG q{JPEG_QUALITY} (cv2.imdecode) mean",
+                        jpeg_mean, width=12))
+    print("  " + versus("H.264 mean", h264_mean, "the control period", CONTROL_PERIOD_S,
+                        width=12))
 
 
 if __name__ == "__main__":

@@ -22,11 +22,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import time
+import sys
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.timing import elapsed_s, timed, versus
 from groundstation.control.closed_loop import simulate_follow
 from groundstation.control.compensation import compensate
 from groundstation.control.params import ControlParams, FollowerParams
@@ -45,26 +48,25 @@ def bare_plants_s(ticks: int, params: ControlParams, plant: PlantParams) -> floa
     dt = params.loop_period_s
     axes = (position_plant(plant.x), position_plant(plant.y), plant.altitude, plant.yaw)
     plants = [DiscretePlant(axis, dt) for axis in axes]
-    start = time.perf_counter()
-    for _ in range(ticks):
-        for p in plants:
-            p.step(0.01)
-    return time.perf_counter() - start
+
+    def step_all() -> None:
+        for _ in range(ticks):
+            for p in plants:
+                p.step(0.01)
+
+    return elapsed_s(step_all)
 
 
 def speed(path: WaypointPath, params: ControlParams, plant: PlantParams, repeats: int) -> None:
     closed, bare, simulated = [], [], 0.0
     for _ in range(repeats):
-        start = time.perf_counter()
-        trajectory = simulate_follow(path, params, plant)
-        closed.append(time.perf_counter() - start)
+        trajectory, closed_s = timed(lambda: simulate_follow(path, params, plant))
+        closed.append(closed_s)
         bare.append(bare_plants_s(len(trajectory.times_s), params, plant))
         simulated = float(trajectory.times_s[-1]) + params.loop_period_s
     per_s, base_per_s = min(closed) / simulated, min(bare) / simulated
-    print(f"closed loop  {per_s * 1e3:7.2f} ms per simulated s "
-          f"(real-time factor {1.0 / per_s:6.0f})")
-    print(f"bare plants  {base_per_s * 1e3:7.2f} ms per simulated s")
-    print(f"ratio closed loop / bare plants: {per_s / base_per_s:.1f}")
+    print(versus("closed loop, per simulated s", per_s, "bare plants", base_per_s, width=30))
+    print(f"real-time factor of the closed loop {1.0 / per_s:6.0f}")
 
 
 def report(label: str, path: WaypointPath, params: ControlParams, plant: PlantParams) -> None:

@@ -19,66 +19,64 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import statistics
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.mavlink.codec import MavlinkCodec, TelemetryAssembler
+from bench.timing import elapsed_s, per_call_s, percentiles, versus
+from groundstation.link.mavlink.codec import MavlinkCodec
+from groundstation.link.mavlink.telemetry import TelemetryAssembler
 from groundstation.types import Command
-from tests.link.drivers import free_udp_port
 from tests.link.fuzz_inputs import fuzz_inputs
 from tests.link.mavlink.peer import MavlinkPeer
 from tests.link.mavlink.test_adapter import listen_link
+from tests.support.ports import free_udp_port
 
 SEED = 20_160_601
 SEND_RATE_HZ = 20_000.0
 
 
-def per_call_us(fn: Callable[[], object], calls: int) -> float:
-    start = time.perf_counter()
-    for _ in range(calls):
-        fn()
-    return (time.perf_counter() - start) / calls * 1e6
-
-
 def bare_pymavlink(datagrams: list[bytes]) -> float:
+    """Seconds per datagram of pymavlink's own parser."""
     parser = mavlink.MAVLink(None)
     parser.robust_parsing = True
-    start = time.perf_counter()
-    for data in datagrams:
-        parser.parse_buffer(data)
-    return (time.perf_counter() - start) / len(datagrams) * 1e6
+
+    def parse_all() -> None:
+        for data in datagrams:
+            parser.parse_buffer(data)
+
+    return elapsed_s(parse_all) / len(datagrams)
 
 
 def ours(datagrams: list[bytes], assemble: bool = False) -> tuple[float, MavlinkCodec]:
+    """Seconds per datagram of `MavlinkCodec` (and the assembler), and the codec."""
     codec = MavlinkCodec()
     assembler = TelemetryAssembler()
-    start = time.perf_counter()
-    for i, data in enumerate(datagrams):
-        for frame in codec.decode_datagram(data):
-            if assemble:
-                assembler.update(frame.message, i * 1e-3)
-    return (time.perf_counter() - start) / len(datagrams) * 1e6, codec
+
+    def decode_all() -> None:
+        for i, data in enumerate(datagrams):
+            for frame in codec.decode_datagram(data):
+                if assemble:
+                    assembler.update(frame.message, i * 1e-3)
+
+    return elapsed_s(decode_all) / len(datagrams), codec
 
 
 def bench_fuzz(count: int) -> list[bytes]:
     inputs = list(fuzz_inputs(SEED, count))
     datagrams = [item.data for item in inputs]
-    ours_us, codec = ours(datagrams)
-    bare_us = bare_pymavlink(datagrams)
+    ours_s, codec = ours(datagrams)
+    bare_s = bare_pymavlink(datagrams)
     c = codec.counters
     kinds: dict[str, int] = {}
     for item in inputs:
         kinds[item.kind] = kinds.get(item.kind, 0) + 1
     print(f"R1 codec, {count:,} fuzz inputs ({', '.join(f'{k} {v}' for k, v in kinds.items())})")
-    print(f"  decode_datagram {ours_us:.2f} us/input vs bare pymavlink parse_buffer "
-          f"{bare_us:.2f} us/input: ratio {ours_us / bare_us:.2f}")
+    print("  " + versus("decode_datagram, per input", ours_s, "bare pymavlink parse_buffer",
+                        bare_s, width=30))
     outcomes = {k: v for k, v in c.as_dict().items() if k in (*c.REJECTIONS, "accepted") and v}
     print(f"  frames {c.rx_frames:,} = accepted + rejections {c.accepted + c.rejected():,} "
           f"({'balanced' if c.balanced() else 'NOT BALANCED'}); {outcomes}")
@@ -93,22 +91,22 @@ def bench_valid(count: int) -> None:
                         vehicle.local_position_ned_encode(i, 1, 2, -1, 0.2, 0.1, 0)):
             datagrams.append(bytes(message.pack(vehicle)))
             vehicle.seq = (vehicle.seq + 1) % 256
-    ours_us, codec = ours(datagrams, assemble=True)
-    bare_us = bare_pymavlink(datagrams)
-    print(f"valid telemetry, {len(datagrams):,} datagrams: decode + assemble {ours_us:.2f} us "
-          f"vs bare pymavlink {bare_us:.2f} us: ratio {ours_us / bare_us:.2f} "
-          f"(accepted {codec.counters.accepted:,})")
+    ours_s, codec = ours(datagrams, assemble=True)
+    bare_s = bare_pymavlink(datagrams)
+    print(f"valid telemetry, {len(datagrams):,} datagrams (accepted "
+          f"{codec.counters.accepted:,})")
+    print("  " + versus("decode + assemble, per datagram", ours_s, "bare pymavlink", bare_s,
+                        width=30))
 
 
 def bench_encode() -> None:
     codec = MavlinkCodec()
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     cmd = Command(forward=0.3, left=-0.2, up=0.1, yaw_ccw=0.05)
-    ours_us = per_call_us(lambda: codec.manual_control(cmd, 1), 50_000)
-    bare_us = per_call_us(lambda: mav.manual_control_encode(1, 300, 200, 100, -50, 0).pack(mav),
-                          50_000)
-    print(f"MANUAL_CONTROL encode {ours_us:.2f} us vs pymavlink encode + pack {bare_us:.2f} us: "
-          f"ratio {ours_us / bare_us:.2f}")
+    ours_s = per_call_s(lambda: codec.manual_control(cmd, 1), calls=50_000)
+    bare_s = per_call_s(lambda: mav.manual_control_encode(1, 300, 200, 100, -50, 0).pack(mav),
+                        calls=50_000)
+    print(versus("MANUAL_CONTROL encode", ours_s, "pymavlink encode + pack", bare_s, width=32))
 
 
 SENDER = """
@@ -136,13 +134,12 @@ async def loop_lags_ms(duration_s: float | None, until: asyncio.Future[object] |
         start = loop.time()
         await asyncio.sleep(0.005)
         lags.append((loop.time() - start - 0.005) * 1000)
-    return sorted(lags)
+    return lags
 
 
 def summary(lags: list[float]) -> str:
-    p99 = lags[int(0.99 * (len(lags) - 1))]
-    return (f"p50 {statistics.median(lags):.2f} ms, p99 {p99:.2f} ms, max {lags[-1]:.2f} ms "
-            f"({len(lags)} probes)")
+    p50, p99, worst = percentiles(lags, (50, 99, 100))
+    return f"p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {worst:.2f} ms ({len(lags)} probes)"
 
 
 async def bench_udp(count: int) -> None:
@@ -170,7 +167,7 @@ async def bench_udp(count: int) -> None:
               f"{'balanced' if balanced else 'NOT BALANCED'}, link "
               f"{'still connected' if link.connected else 'LOST'}")
         print(f"  loop lag idle:  {summary(idle)}")
-        p99_idle, p99_burst = (lags[int(0.99 * (len(lags) - 1))] for lags in (idle, burst))
+        p99_idle, p99_burst = (percentiles(lags, (99,))[0] for lags in (idle, burst))
         print(f"  loop lag burst: {summary(burst)}; p99 ratio burst/idle "
               f"{p99_burst / max(p99_idle, 1e-3):.1f}; R1 goal p99 < 10 ms: "
               f"{'met' if p99_burst < 10 else 'NOT met'}")

@@ -17,17 +17,21 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
-from collections.abc import Callable
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.timing import best_s, percentiles
 from groundstation.localization.camera import CameraModel
+from groundstation.localization.fix import Fix
 from groundstation.localization.imaging import degrade, random_imperfections
-from groundstation.localization.localizer import Fix, Localizer
+from groundstation.localization.localizer import Localizer
 from groundstation.localization.pattern import FloorPattern
 from groundstation.localization.render import (
     FloorShading,
@@ -107,18 +111,6 @@ def make_frames(
     return frames
 
 
-def best_seconds(runs: list[Callable[[], object]], repeats: int) -> list[float]:
-    """The fastest of `repeats` timed passes of each run, the runs interleaved pass by pass
-    (so that load from elsewhere on the machine falls on both alike)."""
-    best = [math.inf] * len(runs)
-    for _ in range(repeats):
-        for k, run in enumerate(runs):
-            start = time.perf_counter()
-            run()
-            best[k] = min(best[k], time.perf_counter() - start)
-    return best
-
-
 def locate_all(
     localizer: Localizer, frames: list[Frame], *, with_altitude: bool
 ) -> list[Fix | None]:
@@ -151,8 +143,8 @@ def report_accuracy(name: str, frames: list[Frame], fixes: list[Fix | None]) -> 
     print(f"{name}: {len(frames)} frames, {expected} with a whole tile in view, "
           f"decode rate {rate:.1%}, fixes {len(position_mm)}, wrong codes {wrong}")
     if position_mm:
-        p = np.percentile(position_mm, [50, 95, 99, 100])
-        y = np.percentile(yaw_deg, [50, 95, 99, 100])
+        p = percentiles(position_mm, (50, 95, 99, 100))
+        y = percentiles(yaw_deg, (50, 95, 99, 100))
         print(f"  position error mm  p50 {p[0]:.2f}  p95 {p[1]:.2f}  p99 {p[2]:.2f}  "
               f"max {p[3]:.2f}")
         print(f"  yaw error deg      p50 {y[0]:.3f}  p95 {y[1]:.3f}  p99 {y[2]:.3f}  "
@@ -194,7 +186,8 @@ def main() -> None:
             for frame in batch:
                 detector.detectMarkers(frame.aruco)
 
-        ours, aruco = best_seconds([ours_pass, aruco_pass], args.repeats)
+        # Interleaved pass by pass, so that load from elsewhere falls on both alike.
+        ours, aruco = best_s([ours_pass, aruco_pass], args.repeats)
         ours_fps, aruco_fps = len(batch) / ours, len(batch) / aruco
         print(f"  {name:16s} localization {ours_fps:7.0f}  ArUco detection {aruco_fps:7.0f}  "
               f"ratio {ours_fps / aruco_fps:.2f}")

@@ -19,33 +19,26 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
-import time
-from collections.abc import Callable
+import sys
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.timing import duration, median_s, versus
 from groundstation.config import read_toml
 from groundstation.planning.global_route import Grid, global_route
 from groundstation.planning.mpfm import mpfm_position_force, mpfm_potential
 from groundstation.planning.obstacle_model import Workspace
 from groundstation.planning.params import METHODS
 from groundstation.planning.planner import plan_path
+from groundstation.planning.scenario_navigation import navigate_scenario
 from groundstation.scenario import Scenario, load_scenario
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 REFERENCE_RESOLUTION_M = 0.025
-
-
-def median_ms(work: Callable[[], object], repeats: int) -> float:
-    work()  # warm
-    times = []
-    for _ in range(repeats):
-        began = time.perf_counter()
-        work()
-        times.append(time.perf_counter() - began)
-    return statistics.median(times) * 1e3
 
 
 def grid_optimal_m(scenario: Scenario) -> float | None:
@@ -67,7 +60,7 @@ def outcomes(scenarios: list[Scenario]) -> None:
         reference = grid_optimal_m(scenario)
         cells = []
         for method in METHODS:
-            navigation = scenario.navigate(method)
+            navigation = navigate_scenario(scenario, method)
             cells.append(f"{navigation.outcome} ({navigation.replans})")
             if navigation.reached:
                 reached[method] += 1
@@ -98,18 +91,17 @@ def time_room(scenario: Scenario, repeats: int) -> None:
         mpfm_potential(free, goal, workspace.points, params)
         mpfm_position_force(free, goal, workspace.points, params)
 
-    baseline_ms = median_ms(baseline, repeats)
-    route_ms = median_ms(partial(global_route, workspace, start, goal, params), repeats)
+    baseline_s = median_s(baseline, repeats, warm=True)
+    route_s = median_s(partial(global_route, workspace, start, goal, params), repeats, warm=True)
     print(f"   {Path(scenario.source).stem}: grid {grid.free.shape[0]} x {grid.free.shape[1]} "
           f"nodes, {int(grid.free.sum())} free, {len(workspace.points)} point obstacles")
-    print(f"     baseline, field sampled on the free grid nodes: {baseline_ms:8.2f} ms")
-    print(f"     global route alone (grid Dijkstra + pulling):   {route_ms:8.2f} ms")
+    print(f"     baseline, field sampled on the free grid nodes: {duration(baseline_s):>10}")
+    print(f"     global route alone (grid Dijkstra + pulling):   {duration(route_s):>10}")
     for method in METHODS:
         plan = partial(plan_path, scenario.room, scenario.obstacles, scenario.mission.start,
                        scenario.mission.goal, params, method)
-        plan_ms = median_ms(plan, repeats)
-        print(f"     plan_path {method:<12}: {plan_ms:8.2f} ms = "
-              f"{plan_ms / baseline_ms:.3f} x baseline")
+        print("     " + versus(f"plan_path {method}", median_s(plan, repeats, warm=True),
+                                "baseline", baseline_s, width=24))
 
 
 def main() -> None:

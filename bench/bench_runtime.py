@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
 import subprocess
 import sys
 import tempfile
@@ -34,18 +33,22 @@ from typing import Any
 
 import zenoh
 
-from groundstation.link.latest import EventLoopClock
-from groundstation.link.mavlink.adapter import MavlinkParams, MavlinkUdpLink
-from groundstation.localization.localizer import Fix
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.timing import percentiles
+from groundstation.link.mavlink.adapter import MavlinkUdpLink
+from groundstation.link.mavlink.params import MavlinkParams
+from groundstation.link.waiting import EventLoopClock
+from groundstation.localization.fix import Fix
 from groundstation.ports import Clock, DroneLink
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, Localize, tile_localizer
 from groundstation.runtime.setup import FlightSetup, load_setup
 from groundstation.runtime.summary import summarize
-from groundstation.runtime.tick_stats import percentile
 from groundstation.types import CameraFrame, Telemetry
 from sim_bridge.config import sim_config_from_scenario
 from sim_bridge.inprocess_link import LockstepEmulator
+from tests.support.ports import free_tcp_port, free_udp_port
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIO = REPO / "configs" / "fig14_room.toml"
@@ -64,12 +67,6 @@ class Figures:
     sim_s: float
     wall_s: float
     outcome: str
-
-
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def truth_fix(x_m: float, y_m: float, yaw_rad: float, z_m: float) -> Fix:
@@ -94,15 +91,16 @@ async def fly(setup: FlightSetup, link: DroneLink, clock: Clock, localize: Local
 def figures(records: list[dict[str, Any]], wall_s: float, cpu_s: float) -> Figures:
     summary = summarize(records, log="", plot=None)
     ticks = [r for r in records if r["kind"] == "tick"]
-    lateness = sorted(t["timing"]["lateness_ms"] for t in ticks)
-    locate = sorted(f["compute_ms"] for t in ticks for f in t["fixes"] if f is not None)
+    lateness = [t["timing"]["lateness_ms"] for t in ticks]
+    locate_p50_ms, locate_p99_ms = percentiles(
+        [f["compute_ms"] for t in ticks for f in t["fixes"] if f is not None], (50, 99))
     return Figures(
         compute_p50_ms=summary["tick_compute_ms_p50"],
         compute_p99_ms=summary["tick_compute_ms_p99"],
-        locate_p50_ms=percentile(locate, 50),
-        locate_p99_ms=percentile(locate, 99),
+        locate_p50_ms=locate_p50_ms,
+        locate_p99_ms=locate_p99_ms,
         latency_p99_ms=summary["latency_ms_p99"] or float("nan"),
-        lateness_p99_ms=percentile(lateness, 99),
+        lateness_p99_ms=percentiles(lateness, (99,))[0],
         overruns_per_1000=1000.0 * summary["overruns"] / max(1, summary["ticks"]),
         cpu_share=cpu_s / wall_s,
         sim_s=ticks[-1]["t_s"] if ticks else 0.0,
@@ -113,7 +111,7 @@ def figures(records: list[dict[str, Any]], wall_s: float, cpu_s: float) -> Figur
 
 def realtime(setup: FlightSetup, folder: Path, *, tiles: bool) -> Figures:
     """Against `python -m sim_bridge` in its own process, over UDP, in real time."""
-    gcs, zenoh_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+    gcs, zenoh_port = free_udp_port(), free_tcp_port()
     sim = subprocess.Popen(
         [sys.executable, "-m", "sim_bridge", "--scenario", str(SCENARIO), "--mavlink-port", "0",
          "--camera-port", "0", "--mavlink-gcs", f"127.0.0.1:{gcs}",

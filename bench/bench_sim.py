@@ -23,13 +23,16 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
-import time
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.timing import median_s, timed, versus
 from groundstation.config import build
 from groundstation.scenario import Scenario, load_scenario
 from groundstation.types import Command, Pose
@@ -37,7 +40,7 @@ from sim_bridge.camera import BottomCamera, encode_jpeg
 from sim_bridge.clock import LockstepClock
 from sim_bridge.config import CameraParams, SimConfig, sim_config_from_scenario
 from sim_bridge.drone import SimDrone
-from sim_bridge.mavlink_vehicle import MavlinkVehicle
+from sim_bridge.mavlink.firmware import MavlinkVehicle
 from sim_bridge.runner import Runner
 
 SCENARIO = Path(__file__).resolve().parent.parent / "configs" / "fig14_room.toml"
@@ -64,47 +67,53 @@ def _mission(
             gcs=("127.0.0.1", 14550),
         )
         runner.add(vehicle)
-    frames = 0
-    next_frame_s = 0.0
     goal_x, goal_y = scenario.mission.goal
-    start = time.perf_counter()
-    sim.arm()
-    sim.takeoff()
-    k = 0
-    while clock.now_s() < MISSION_S - 1e-9:
-        if k % 15 == 0:
+
+    def fly() -> int:
+        """The mission from take-off; the frames encoded."""
+        frames = 0
+        next_frame_s = 0.0
+        sim.arm()
+        sim.takeoff()
+        k = 0
+        while clock.now_s() < MISSION_S - 1e-9:
+            if k % 15 == 0:
+                if vehicle is not None:
+                    heartbeat = gcs.heartbeat_encode(6, 8, 0, 0, 0)
+                    vehicle.receive_datagram(bytes(heartbeat.pack(gcs)), ("127.0.0.1", 14550))
+                else:
+                    sim.note_gcs_heartbeat()
+            p = sim.pose
+            # A pull towards the goal in the body frame, saturated, like a position loop would.
+            dx, dy = goal_x - p.x_m, goal_y - p.y_m
+            c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
+            fwd = max(-0.1, min(0.1, 0.2 * (c * dx + s * dy)))
+            left = max(-0.1, min(0.1, 0.2 * (-s * dx + c * dy)))
             if vehicle is not None:
-                heartbeat = gcs.heartbeat_encode(6, 8, 0, 0, 0)
-                vehicle.receive_datagram(bytes(heartbeat.pack(gcs)), ("127.0.0.1", 14550))
+                stick = gcs.manual_control_encode(1, round(fwd * 1000), round(-left * 1000),
+                                                  0, 0, 0)
+                vehicle.receive_datagram(bytes(stick.pack(gcs)), ("127.0.0.1", 14550))
             else:
-                sim.note_gcs_heartbeat()
-        p = sim.pose
-        # A pull towards the goal in the body frame, saturated, like a position loop would.
-        dx, dy = goal_x - p.x_m, goal_y - p.y_m
-        c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
-        fwd = max(-0.1, min(0.1, 0.2 * (c * dx + s * dy)))
-        left = max(-0.1, min(0.1, 0.2 * (-s * dx + c * dy)))
-        if vehicle is not None:
-            stick = gcs.manual_control_encode(1, round(fwd * 1000), round(-left * 1000), 0, 0, 0)
-            vehicle.receive_datagram(bytes(stick.pack(gcs)), ("127.0.0.1", 14550))
-        else:
-            sim.set_stick(Command(forward=fwd, left=left))
-        k += 1
-        t_next = min(MISSION_S, k * TICK_S)
-        if camera_hz is not None:
-            while next_frame_s <= t_next + 1e-9:
-                clock.advance_to(max(clock.now_s(), next_frame_s))
-                frame = sim.capture_frame()
-                if frame is not None:
-                    encode_jpeg(frame.image, config.camera.jpeg_quality)
-                    frames += 1
-                next_frame_s += 1 / camera_hz
-        clock.advance_to(max(clock.now_s(), t_next))
-    return time.perf_counter() - start, sent[0], frames
+                sim.set_stick(Command(forward=fwd, left=left))
+            k += 1
+            t_next = min(MISSION_S, k * TICK_S)
+            if camera_hz is not None:
+                while next_frame_s <= t_next + 1e-9:
+                    clock.advance_to(max(clock.now_s(), next_frame_s))
+                    frame = sim.capture_frame()
+                    if frame is not None:
+                        encode_jpeg(frame.image, config.camera.jpeg_quality)
+                        frames += 1
+                    next_frame_s += 1 / camera_hz
+            clock.advance_to(max(clock.now_s(), t_next))
+        return frames
+
+    frames, wall_s = timed(fly)
+    return wall_s, sent[0], frames
 
 
 def _frame_costs(repeats: int) -> dict[str, float]:
-    """Median ms per frame of each camera pipeline, over `repeats` x 100 frames."""
+    """Median seconds per frame of each camera pipeline, over `repeats` x 100 frames."""
     rng = np.random.default_rng(0)
     clean = BottomCamera(CameraParams(), rng)
     effects = build(
@@ -118,14 +127,12 @@ def _frame_costs(repeats: int) -> dict[str, float]:
     sample = clean.capture(0.0, poses[0])
     assert sample is not None
 
-    def timed(work: Callable[[int, Pose], None]) -> float:
-        runs = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
+    def per_frame_s(work: Callable[[int, Pose], None]) -> float:
+        def every_pose() -> None:
             for i, pose in enumerate(poses):
                 work(i, pose)
-            runs.append((time.perf_counter() - t0) / len(poses) * 1000)
-        return statistics.median(runs)
+
+        return median_s(every_pose, repeats) / len(poses)
 
     def render(i: int, pose: Pose) -> None:
         clean.capture(i / 30, pose)
@@ -144,10 +151,10 @@ def _frame_costs(repeats: int) -> dict[str, float]:
         encode_jpeg(sample.image, 85)
 
     return {
-        "JPEG encode only (baseline)": timed(jpeg_only),
-        "render": timed(render),
-        "render + JPEG": timed(render_jpeg),
-        "render + noise, blur, exposure + JPEG": timed(effects_jpeg),
+        "JPEG encode only (baseline)": per_frame_s(jpeg_only),
+        "render": per_frame_s(render),
+        "render + JPEG": per_frame_s(render_jpeg),
+        "render + noise, blur, exposure + JPEG": per_frame_s(effects_jpeg),
     }
 
 
@@ -179,11 +186,11 @@ def main() -> None:
             f"({datagrams} datagrams, {frames} frames)"
         )
     print(
-        "camera frame, 320 x 240 grey, median ms per frame (ratio against the 33.3 ms "
+        "camera frame, 320 x 240 grey, median time per frame (ratio against the 33.3 ms "
         "frame period at 30 Hz)"
     )
-    for name, ms in _frame_costs(args.repeats).items():
-        print(f"  {name:<40} {ms:6.2f} ms   {ms / (1000 / 30):5.3f} of a frame period")
+    for name, seconds in _frame_costs(args.repeats).items():
+        print("  " + versus(name, seconds, "the frame period", 1 / 30, width=40))
 
 
 if __name__ == "__main__":

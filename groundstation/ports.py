@@ -25,7 +25,20 @@ JsonObject = Mapping[str, object]
 """A JSON-serialisable object (str keys; values str, int, float, bool, None, lists, objects)."""
 
 
-class DroneLink(Protocol):
+class AsyncResource(Protocol):
+    """Something opened with `async with`: entering opens it, leaving closes it."""
+
+    async def __aenter__(self) -> Self: ...
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None: ...
+
+
+class DroneLink(AsyncResource, Protocol):
     """A connection to one drone, used as `async with link: ...`.
 
     Entering connects (and raises `LinkTimeoutError` when the drone is not heard within the
@@ -36,15 +49,6 @@ class DroneLink(Protocol):
     consumer always works on fresh data. Each call returns an independent iterator; it ends
     when the link closes.
     """
-
-    async def __aenter__(self) -> Self: ...
-
-    async def __aexit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None: ...
 
     def telemetry(self) -> AsyncIterator[Telemetry]:
         """Telemetry samples, newest first-come (see the class note)."""
@@ -123,17 +127,8 @@ class CommandInbox(Protocol):
         ...
 
 
-class Bus(Protocol):
+class Bus(AsyncResource, Protocol):
     """The ground station's publish/command bus (zenoh), used as `async with bus: ...`."""
-
-    async def __aenter__(self) -> Self: ...
-
-    async def __aexit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None: ...
 
     def publish(self, key: str, payload: JsonObject) -> None:
         """Queue `payload` for publication on `key`; never blocks (drop-oldest, counted)."""

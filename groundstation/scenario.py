@@ -21,8 +21,7 @@ from typing import Any
 from groundstation.config import build, read_toml, require
 from groundstation.errors import ConfigError
 from groundstation.planning.geometry import Point
-from groundstation.planning.params import Method, PlannerParams
-from groundstation.planning.replanning import Navigation, navigate
+from groundstation.planning.params import PlannerParams
 
 # Top-level tables of a scenario that other components read and validate.
 FOREIGN_TABLES = ("sim", "localization", "control", "plant", "runtime")
@@ -115,13 +114,6 @@ class Scenario:
     def unknown_indices(self) -> tuple[int, ...]:
         """Indices into `obstacles` of the unknown ones, in the order of `unknown_obstacles`."""
         return tuple(i for i, o in enumerate(self.obstacles) if not o.known)
-
-    def navigate(self, method: Method | None = None) -> Navigation:
-        """Plan and fly this scenario's mission in simulation, sensing and re-planning as in
-        Fig. 8 (`planning.replanning.navigate`), with `method` or the planner's own."""
-        return navigate(self.room, self.known_obstacles, self.unknown_obstacles,
-                        self.mission.start, self.mission.goal, self.planner,
-                        self.sensing.range_m, method)
 
 
 def load_planner_defaults(path: str | Path, base: PlannerParams | None = None) -> PlannerParams:

@@ -29,8 +29,13 @@ from sim_bridge.camera_server import MjpegServer
 from sim_bridge.clock import LockstepClock, RealTimeClock
 from sim_bridge.config import SimConfig, sim_config_from_scenario
 from sim_bridge.drone import SimDrone
-from sim_bridge.mavlink_vehicle import VideoStream
-from sim_bridge.protocols import DEFAULT_PROTOCOL, PROTOCOLS, Endpoint, protocol_module
+from sim_bridge.protocols import (
+    DEFAULT_PROTOCOL,
+    PROTOCOLS,
+    Endpoint,
+    VideoStream,
+    protocol_module,
+)
 from sim_bridge.runner import Runner
 from sim_bridge.truth_publisher import TruthPublisher, open_session, score_key, truth_key
 
@@ -169,7 +174,7 @@ async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig
             publisher = TruthPublisher(sim, session)
             runner.add(publisher)
         _announce(sim, scenario, endpoint, camera, args)
-        await _fly(args, runner)
+        await _run_until_stopped(args, runner)
     finally:
         score = _final_score(sim, runner, endpoint, camera)
         if publisher is not None:
@@ -185,7 +190,9 @@ async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig
     return 0
 
 
-async def _fly(args: argparse.Namespace, runner: Runner) -> None:
+async def _run_until_stopped(args: argparse.Namespace, runner: Runner) -> None:
+    """Run the world on the chosen clock until `--duration-s`, the mission end (unless
+    `--keep-running`) or SIGINT / SIGTERM."""
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -49,14 +49,17 @@ MIN_TAKEOFF_HEIGHT_M = 0.2
 TAKEOFF_SETTLED_RATE_MPS = 0.01
 
 
-class Phase(enum.Enum):
+class VehiclePhase(enum.Enum):
+    """Where the simulated vehicle is in its flight (the ground station's flight phases are
+    another thing: `groundstation.flight`)."""
+
     LANDED = "landed"
     TAKING_OFF = "taking_off"
     FLYING = "flying"
     LANDING = "landing"
 
 
-class Verdict(enum.Enum):
+class CommandVerdict(enum.Enum):
     """The answer to a command; each link maps it to its own result codes."""
 
     ACCEPTED = "accepted"
@@ -65,8 +68,10 @@ class Verdict(enum.Enum):
 
 
 @dataclass(frozen=True, slots=True)
-class Outcome:
-    verdict: Verdict
+class CommandOutcome:
+    """The SimDrone's answer to arm, disarm, take-off or land, and why."""
+
+    verdict: CommandVerdict
     reason: str
 
 
@@ -122,7 +127,7 @@ class SimDrone:
             config.goal_tolerance_m,
             record_every_steps=round(config.physics_rate_hz / config.truth.record_rate_hz),
         )
-        self.phase = Phase.LANDED
+        self.phase = VehiclePhase.LANDED
         self.armed = False
         self.took_off = False
         self.crashed = False
@@ -153,7 +158,7 @@ class SimDrone:
         for event in self.watchdog.update(t0):
             self._on_link_event(event)
         self._check_battery()
-        if self.phase is not Phase.LANDED:
+        if self.phase is not VehiclePhase.LANDED:
             wind = self.wind.step()
             self.dynamics.step(self._phase_command(), *wind)
         self._k += 1
@@ -171,16 +176,16 @@ class SimDrone:
 
     def _phase_command(self) -> Command:
         alt = self.dynamics.altitude_m
-        if self.phase is Phase.TAKING_OFF:
+        if self.phase is VehiclePhase.TAKING_OFF:
             cfg = self.config
             up = (
                 cfg.takeoff_gain_per_m * (self.takeoff_height_m - alt)
                 - cfg.takeoff_rate_gain_per_mps * self.dynamics.climb_rate_mps
             )
             return Command(up=max(-1.0, min(1.0, up)))
-        if self.phase is Phase.LANDING:
+        if self.phase is VehiclePhase.LANDING:
             return Command(up=-self.config.land_speed_mps / self.config.plant.altitude.gain)
-        if self.phase is Phase.FLYING:
+        if self.phase is VehiclePhase.FLYING:
             cmd = HOVER if self.watchdog.stick_lost else self.stick
             if alt >= self.config.max_altitude_m and cmd.up > 0:  # the altitude limit
                 cmd = Command(cmd.forward, cmd.left, 0.0, cmd.yaw_ccw)
@@ -189,21 +194,22 @@ class SimDrone:
 
     def _advance_phase(self) -> None:
         alt = self.dynamics.altitude_m
-        if self.phase is Phase.TAKING_OFF:
+        if self.phase is VehiclePhase.TAKING_OFF:
             if (
                 abs(self.takeoff_height_m - alt) < self.config.takeoff_tolerance_m
                 and abs(self.dynamics.climb_rate_mps) < TAKEOFF_SETTLED_RATE_MPS
             ):
-                self._set_phase(Phase.FLYING, f"at {alt:.3f} m")
-        elif self.phase in (Phase.FLYING, Phase.LANDING) and alt <= 0.0:
-            self._touch_down("landed" if self.phase is Phase.LANDING else "touched the floor")
+                self._set_phase(VehiclePhase.FLYING, f"at {alt:.3f} m")
+        elif self.phase in (VehiclePhase.FLYING, VehiclePhase.LANDING) and alt <= 0.0:
+            landed = self.phase is VehiclePhase.LANDING
+            self._touch_down("landed" if landed else "touched the floor")
 
     def _touch_down(self, why: str) -> None:
         self.dynamics.rest_on_floor()
         self.wind.calm()
         self.armed = False
         self._landed_at_s = self.time_s
-        self._set_phase(Phase.LANDED, f"{why}; disarmed")
+        self._set_phase(VehiclePhase.LANDED, f"{why}; disarmed")
 
     def _on_link_event(self, event: LinkEvent) -> None:
         if not self.airborne:
@@ -213,8 +219,8 @@ class SimDrone:
             self.failsafes["stick_lost"] += 1
         elif event is LinkEvent.GCS_LOST:
             self.failsafes["gcs_lost"] += 1
-            if self.phase is not Phase.LANDING:
-                self._set_phase(Phase.LANDING, "failsafe: no ground-station heartbeat")
+            if self.phase is not VehiclePhase.LANDING:
+                self._set_phase(VehiclePhase.LANDING, "failsafe: no ground-station heartbeat")
 
     def _check_battery(self) -> None:
         fs = self.config.failsafe
@@ -226,10 +232,11 @@ class SimDrone:
         ):
             self._battery_failsafe_done = True
             self.failsafes["battery_low"] += 1
-            if self.phase is not Phase.LANDING:
-                self._set_phase(Phase.LANDING, f"failsafe: battery below {fs.battery_land_pct} %")
+            if self.phase is not VehiclePhase.LANDING:
+                self._set_phase(
+                    VehiclePhase.LANDING, f"failsafe: battery below {fs.battery_land_pct} %")
 
-    def _set_phase(self, phase: Phase, detail: str) -> None:
+    def _set_phase(self, phase: VehiclePhase, detail: str) -> None:
         self.phase = phase
         self._log(phase.value, detail)
 
@@ -253,68 +260,70 @@ class SimDrone:
         """The ground station is alive (a MAVLink GCS HEARTBEAT, or a link's equivalent)."""
         self.watchdog.note_heartbeat(self.time_s)
 
-    def arm(self) -> Outcome:
+    def arm(self) -> CommandOutcome:
         if self.armed:
-            return Outcome(Verdict.ACCEPTED, "already armed")
+            return CommandOutcome(CommandVerdict.ACCEPTED, "already armed")
         low = self.config.failsafe.battery_land_pct
         if self.config.failsafe.battery_enabled and self.battery.remaining_pct < low:
-            return Outcome(Verdict.DENIED, f"battery below {low} %")
+            return CommandOutcome(CommandVerdict.DENIED, f"battery below {low} %")
         self.armed = True
         self._log("armed", "")
-        return Outcome(Verdict.ACCEPTED, "armed")
+        return CommandOutcome(CommandVerdict.ACCEPTED, "armed")
 
-    def disarm(self, *, force: bool = False) -> Outcome:
+    def disarm(self, *, force: bool = False) -> CommandOutcome:
         if not self.armed:
-            return Outcome(Verdict.ACCEPTED, "already disarmed")
+            return CommandOutcome(CommandVerdict.ACCEPTED, "already disarmed")
         if self.airborne and not force:
-            return Outcome(Verdict.TEMPORARILY_REJECTED, "airborne: land first (or force)")
+            return CommandOutcome(
+                CommandVerdict.TEMPORARILY_REJECTED, "airborne: land first (or force)")
         if self.airborne:
             self.crashed = True
             self._touch_down("forced disarm in the air: fell")
         else:
             self.armed = False
             self._log("disarmed", "")
-        return Outcome(Verdict.ACCEPTED, "disarmed")
+        return CommandOutcome(CommandVerdict.ACCEPTED, "disarmed")
 
-    def takeoff(self, height_m: float | None = None) -> Outcome:
+    def takeoff(self, height_m: float | None = None) -> CommandOutcome:
         """Climb to `height_m` (None: the configured take-off height)."""
         height = self.takeoff_height_m if height_m is None else height_m
         if not (
             math.isfinite(height) and MIN_TAKEOFF_HEIGHT_M <= height <= self.config.max_altitude_m
         ):
-            return Outcome(
-                Verdict.DENIED,
+            return CommandOutcome(
+                CommandVerdict.DENIED,
                 f"take-off height {height} m outside [{MIN_TAKEOFF_HEIGHT_M}, "
                 f"{self.config.max_altitude_m}] m",
             )
         if not self.armed:
-            return Outcome(Verdict.TEMPORARILY_REJECTED, "disarmed: arm first")
-        if self.phase is Phase.TAKING_OFF:
+            return CommandOutcome(CommandVerdict.TEMPORARILY_REJECTED, "disarmed: arm first")
+        if self.phase is VehiclePhase.TAKING_OFF:
             self.takeoff_height_m = height
-            return Outcome(Verdict.ACCEPTED, "taking off")
-        if self.phase is not Phase.LANDED:
-            return Outcome(Verdict.TEMPORARILY_REJECTED, f"already {self.phase.value}")
+            return CommandOutcome(CommandVerdict.ACCEPTED, "taking off")
+        if self.phase is not VehiclePhase.LANDED:
+            return CommandOutcome(
+                CommandVerdict.TEMPORARILY_REJECTED, f"already {self.phase.value}")
         low = self.config.failsafe.battery_land_pct
         if self.config.failsafe.battery_enabled and self.battery.remaining_pct < low:
-            return Outcome(Verdict.DENIED, f"battery below {low} %")
+            return CommandOutcome(CommandVerdict.DENIED, f"battery below {low} %")
         self.takeoff_height_m = height
         self.took_off = True
         self._battery_failsafe_done = False
-        self._set_phase(Phase.TAKING_OFF, f"to {height:.2f} m")
-        return Outcome(Verdict.ACCEPTED, "taking off")
+        self._set_phase(VehiclePhase.TAKING_OFF, f"to {height:.2f} m")
+        return CommandOutcome(CommandVerdict.ACCEPTED, "taking off")
 
-    def land(self) -> Outcome:
-        if self.phase is Phase.LANDED:
-            return Outcome(Verdict.ACCEPTED, "on the floor")
-        if self.phase is not Phase.LANDING:
-            self._set_phase(Phase.LANDING, "commanded")
-        return Outcome(Verdict.ACCEPTED, "landing")
+    def land(self) -> CommandOutcome:
+        if self.phase is VehiclePhase.LANDED:
+            return CommandOutcome(CommandVerdict.ACCEPTED, "on the floor")
+        if self.phase is not VehiclePhase.LANDING:
+            self._set_phase(VehiclePhase.LANDING, "commanded")
+        return CommandOutcome(CommandVerdict.ACCEPTED, "landing")
 
     # ----- outputs ---------------------------------------------------------------------------
 
     @property
     def airborne(self) -> bool:
-        return self.phase is not Phase.LANDED
+        return self.phase is not VehiclePhase.LANDED
 
     @property
     def state(self) -> KinematicState:
@@ -330,7 +339,7 @@ class SimDrone:
         """Landed and disarmed after a flight for `mission_end_after_landed_s`."""
         return (
             self.took_off
-            and self.phase is Phase.LANDED
+            and self.phase is VehiclePhase.LANDED
             and not self.armed
             and self.time_s - self._landed_at_s >= self.config.mission_end_after_landed_s
         )

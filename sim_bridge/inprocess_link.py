@@ -42,17 +42,18 @@ from groundstation.types import CameraFrame, Command, FlightState, RangeReading,
 from sim_bridge.camera_server import MjpegServer
 from sim_bridge.clock import LockstepClock, RealTimeClock
 from sim_bridge.config import SimConfig
-from sim_bridge.drone import Phase, SimDrone, Verdict
-from sim_bridge.mavlink_vehicle import UdpEndpoint, VideoStream, open_udp
+from sim_bridge.drone import CommandVerdict, SimDrone, VehiclePhase
+from sim_bridge.mavlink.endpoint import UdpEndpoint, open_mavlink
+from sim_bridge.protocols import VideoStream
 from sim_bridge.runner import TIME_EPS_S, Runner
 
 SETTLE_YIELDS = 16  # event-loop rounds that let every woken task run before time moves on
 WATCHER_DRAIN_FRAMES, WATCHER_DRAIN_PERIOD_S = 10, 0.02
 FLIGHT_STATE = {
-    Phase.LANDED: FlightState.LANDED,
-    Phase.TAKING_OFF: FlightState.TAKING_OFF,
-    Phase.FLYING: FlightState.FLYING,
-    Phase.LANDING: FlightState.LANDING,
+    VehiclePhase.LANDED: FlightState.LANDED,
+    VehiclePhase.TAKING_OFF: FlightState.TAKING_OFF,
+    VehiclePhase.FLYING: FlightState.FLYING,
+    VehiclePhase.LANDING: FlightState.LANDING,
 }
 
 
@@ -182,13 +183,13 @@ class SimVehicle:
         sim = self.sim
         if request.kind == "takeoff":
             outcome = sim.arm()
-            if outcome.verdict is Verdict.ACCEPTED:
+            if outcome.verdict is CommandVerdict.ACCEPTED:
                 outcome = sim.takeoff()
         elif request.kind == "land":
             outcome = sim.land()
         else:
             outcome = sim.disarm(force=True)
-        accepted = outcome.verdict is Verdict.ACCEPTED
+        accepted = outcome.verdict is CommandVerdict.ACCEPTED
         self.vehicle.answer(request, accepted=accepted, reason=outcome.reason)
 
     def _on_command(self, command: Command) -> None:
@@ -288,7 +289,7 @@ class RealtimeEmulator:
                 self.runner.add(self.camera)
                 video = VideoStream.of_camera(self.camera.stream_uri, sim.camera.model,
                                               sim.config.camera.frame_rate_hz)
-            self.endpoint = await open_udp(sim, bind=(self.host, 0), gcs=None,
+            self.endpoint = await open_mavlink(sim, bind=(self.host, 0), gcs=None,
                                            now=self.runner.sync, video=video)
             self.runner.add(self.endpoint)
         except BaseException:

@@ -7,7 +7,8 @@ A protocol module exposes:
   MAVLink camera's way) or the protocol carries its own video (the AR.Drone's H.264);
 - `add_arguments(group)`: its own command-line options (prefixed with its name);
 - `async open_endpoint(args, sim, runner, video) -> Endpoint`: bind its sockets (an
-  `OSError` when a port is busy) and return the endpoint, which the runner then drives.
+  `OSError` when a port is busy) and return the endpoint, which the runner then drives;
+  `video` is the MJPEG camera's `VideoStream` advertisement when one is served beside it.
 
 A new protocol joins by adding one line here and one module.
 """
@@ -16,14 +17,21 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
+from dataclasses import dataclass
 from types import ModuleType
 from typing import Protocol
 
+from groundstation.localization.camera import CameraModel
+
 PROTOCOLS: dict[str, str] = {
-    "mavlink": "sim_bridge.mavlink_vehicle",
-    "ardrone": "sim_bridge.ardrone_vehicle",
+    "mavlink": "sim_bridge.mavlink.endpoint",
+    "ardrone": "sim_bridge.ardrone.endpoint",
 }
 DEFAULT_PROTOCOL = "mavlink"
+
+Address = tuple[str, int]
+"""A UDP peer: (host, port)."""
 
 
 class Endpoint(Protocol):
@@ -40,12 +48,39 @@ class Endpoint(Protocol):
     def close(self) -> None: ...
 
 
+@dataclass(frozen=True, slots=True)
+class VideoStream:
+    """What a protocol advertises for the bottom camera (MAVLink: VIDEO_STREAM_INFORMATION)."""
+
+    uri: str
+    framerate_hz: float
+    width_px: int
+    height_px: int
+    hfov_deg: float
+
+    @classmethod
+    def of_camera(cls, uri: str, model: CameraModel, framerate_hz: float) -> VideoStream:
+        """The advertisement of a camera served at `uri` (the pinhole's horizontal FOV)."""
+        hfov_deg = math.degrees(2 * math.atan(model.width_px / 2 / model.fx_px))
+        return cls(uri, framerate_hz, model.width_px, model.height_px, hfov_deg)
+
+
 def protocol_module(name: str) -> ModuleType:
     """The module of protocol `name` (a KeyError for an unknown name)."""
     return importlib.import_module(PROTOCOLS[name])
 
 
-def parse_address(text: str) -> tuple[str, int]:
+def add_bind_argument(group: argparse._ArgumentGroup, protocol: str, listener: str) -> None:
+    """`--{protocol}-bind HOST`: the address `listener` listens on, 127.0.0.1 by default."""
+    group.add_argument(
+        f"--{protocol}-bind",
+        default="127.0.0.1",
+        metavar="HOST",
+        help=f"address {listener} listens on (default 127.0.0.1)",
+    )
+
+
+def parse_address(text: str) -> Address:
     """`HOST:PORT` as an argparse type."""
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:

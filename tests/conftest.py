@@ -1,4 +1,4 @@
-"""Shared test fixtures."""
+"""Shared test fixtures (plain helpers live in `tests/support/`)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,7 @@ from pathlib import Path
 
 import pytest
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-CONFIGS = REPO_ROOT / "configs"
+from tests.support.paths import CONFIGS
 
 
 @pytest.fixture

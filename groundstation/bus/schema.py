@@ -1,5 +1,6 @@
 """The JSON payloads on the zenoh bus: key names, builders for what the ground station
-publishes, and the validation of the commands it accepts. Pure: no zenoh, no clock.
+publishes (the `state` from the flight core's tick snapshot, `state_report`), and the
+validation of the commands it accepts. Pure: no zenoh, no clock.
 
 Every object carries `"schema": "groundstation.<name>/<version>"`. The version is bumped only
 for a change that breaks a reader (a field removed, renamed or re-meant); new fields may
@@ -15,11 +16,16 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import TYPE_CHECKING, Literal
 
 from groundstation.errors import InputError
+from groundstation.flight.events import EventKind
 from groundstation.ports import JsonObject
 from groundstation.types import OperatorAbort, OperatorCommand, OperatorGoal, OperatorLand
+
+if TYPE_CHECKING:  # types only: building payloads loads neither the flight core nor numpy
+    from groundstation.flight.tick_io import TickSnapshot
+    from groundstation.planning.geometry import BoxLike
 
 KEY_ROOT = "groundstation"
 STATE = "groundstation.state/1"
@@ -36,7 +42,6 @@ COMMAND_SCHEMAS = {
 Topic = Literal["state", "path", "obstacles", "events"]
 CommandKind = Literal["goal", "land", "abort"]
 COMMAND_KINDS: tuple[CommandKind, ...] = ("goal", "land", "abort")
-EventKind = Literal["phase", "replan", "failsafe", "command", "link"]
 
 MAX_COMMAND_BYTES = 4096
 MAX_REQUEST_ID_CHARS = 64
@@ -113,6 +118,35 @@ class StateReport:
     tick: TickFigures
 
 
+def state_report(tick: TickSnapshot, *, vehicle: str, unix_time_s: float, link_connected: bool,
+                 figures: TickFigures) -> StateReport:
+    """The `state` message of one tick of the flight core."""
+    estimate, sample, goal = tick.estimate, tick.telemetry, tick.goal
+    nan = math.nan
+    x, y = (estimate.x_m, estimate.y_m) if estimate is not None else (nan, nan)
+    return StateReport(
+        vehicle=vehicle,
+        time_s=tick.t_s,
+        unix_time_s=unix_time_s,
+        phase=tick.phase.value,
+        x_m=x, y_m=y,
+        z_m=sample.altitude_m if sample is not None else nan,
+        yaw_rad=estimate.yaw_rad if estimate is not None else nan,
+        vx_mps=estimate.vx_mps if estimate is not None else nan,
+        vy_mps=estimate.vy_mps if estimate is not None else nan,
+        vz_mps=sample.vz_mps if sample is not None else nan,
+        sigma_m=estimate.sigma_m if estimate is not None else nan,
+        fix_age_s=estimate.fix_age_s if estimate is not None else nan,
+        fresh=estimate.fresh if estimate is not None else False,
+        battery_pct=sample.battery_pct if sample is not None else None,
+        path_error_m=tick.path_error_m,
+        distance_to_goal_m=math.hypot(x - goal[0], y - goal[1]),
+        goal=goal,
+        link_connected=link_connected,
+        tick=figures,
+    )
+
+
 def state_payload(report: StateReport) -> dict[str, object]:
     r = report
     return {
@@ -152,24 +186,11 @@ def path_payload(*, vehicle: str, time_s: float, revision: int, reason: str,
             "goal": None if goal is None else _point(goal)}
 
 
-class Rect(Protocol):
-    """An axis-aligned rectangle in the room frame: lower-left corner and size."""
-
-    @property
-    def x_m(self) -> float: ...
-    @property
-    def y_m(self) -> float: ...
-    @property
-    def width_m(self) -> float: ...
-    @property
-    def depth_m(self) -> float: ...
-
-
 def obstacles_payload(*, vehicle: str, time_s: float, revision: int, inflation_m: float,
-                      known: Sequence[Rect], sensed: Sequence[Rect]) -> dict[str, object]:
+                      known: Sequence[BoxLike], sensed: Sequence[BoxLike]) -> dict[str, object]:
     """The obstacle map, published when it changes: known from the scenario, sensed in flight."""
 
-    def rects(items: Sequence[Rect]) -> list[dict[str, float | None]]:
+    def rects(items: Sequence[BoxLike]) -> list[dict[str, float | None]]:
         return [{"x_m": _num(r.x_m), "y_m": _num(r.y_m), "width_m": _num(r.width_m),
                  "depth_m": _num(r.depth_m)} for r in items]
 

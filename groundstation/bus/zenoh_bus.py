@@ -19,48 +19,22 @@ import asyncio
 import contextlib
 import json
 import logging
-import re
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from types import TracebackType
-from typing import Literal, Self
+from typing import Self
 
 import zenoh
 
 from groundstation.bus import schema
-from groundstation.config import require
+from groundstation.bus.settings import BusParams
 from groundstation.errors import ConfigError
 from groundstation.ports import GoalCheck, JsonObject
 from groundstation.types import OperatorCommand, OperatorGoal
 
 log = logging.getLogger(__name__)
-
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
-_ENDPOINT = re.compile(r"(tcp|udp|tls|quic|ws|unixsock-stream)/\S+")
-
-
-@dataclass(frozen=True, slots=True)
-class BusParams:
-    listen: tuple[str, ...] = (DEFAULT_ENDPOINT,)
-    connect: tuple[str, ...] = ()
-    mode: Literal["peer", "client"] = "peer"
-    multicast_scouting: bool = False
-    zenoh_config_file: str = ""  # a zenoh JSON5 config applied first (TLS, auth, ACL)
-    outbox_size: int = 256  # queued payloads before the oldest is dropped
-    command_queue_size: int = 16  # accepted commands the runtime has not taken yet
-
-    def __post_init__(self) -> None:
-        for key in ("listen", "connect"):
-            for endpoint in getattr(self, key):
-                require(bool(_ENDPOINT.fullmatch(endpoint)), key,
-                        f"{endpoint!r} is not a zenoh endpoint like {DEFAULT_ENDPOINT!r}")
-        require(bool(self.listen or self.connect), "listen",
-                "give at least one endpoint to listen on or connect to")
-        require(self.outbox_size > 0, "outbox_size", "must be positive")
-        require(self.command_queue_size > 0, "command_queue_size", "must be positive")
-
 
 def zenoh_config(params: BusParams) -> zenoh.Config:
     """The zenoh session config for `params` (also used by `watch` and the examples)."""

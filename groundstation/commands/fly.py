@@ -19,7 +19,9 @@ a fresh folder under `[runtime.log] directory`). The exit status is 0 whatever t
 reached within the connect timeout, exits 2 with one line saying why.
 
 This is the one module of the ground station that imports `sim_bridge`, lazily, in
-`_emulator`, and it registers `sim://` in the link registry itself.
+`_emulator`, and it registers `sim://` in the link registry itself; what it uses of the
+emulator is typed by the `Emulator` protocol. The live line is built from each tick's
+snapshot (`StatusLine.line`), the summary from the flight log.
 """
 
 from __future__ import annotations
@@ -32,23 +34,25 @@ import json
 import math
 import sys
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Iterable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Protocol, TextIO
 
 import groundstation
-from groundstation.bus.zenoh_bus import BusParams, ZenohBus
+from groundstation.bus.settings import BusParams
+from groundstation.bus.zenoh_bus import ZenohBus
 from groundstation.errors import ConfigError, InputError
-from groundstation.link.latest import EventLoopClock
-from groundstation.link.mavlink.adapter import SCHEME as MAVLINK_SCHEME
-from groundstation.link.mavlink.adapter import MavlinkParams, MavlinkUdpLink
+from groundstation.link.mavlink.adapter import MavlinkUdpLink
+from groundstation.link.mavlink.params import SCHEME as MAVLINK_SCHEME
+from groundstation.link.mavlink.params import MavlinkParams
 from groundstation.link.registry import LinkRegistry
+from groundstation.link.waiting import EventLoopClock
 from groundstation.plots.flight import save_flight_png
 from groundstation.ports import Bus, Clock, DroneLink
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, TickView, tile_localizer
-from groundstation.runtime.records import truth_records
+from groundstation.runtime.records import TruePose, truth_records
 from groundstation.runtime.setup import FlightSetup, load_setup
 from groundstation.runtime.summary import format_summary, summarize
 
@@ -95,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
     setup = load_setup(_scenario_path(args.scenario), args.config)
     bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen)
     out = args.out if args.out is not None else _fresh_folder(setup)
-    summary = asyncio.run(_fly(setup, uri, out, bus=bus, fast=args.fast, seed=args.seed,
-                               status=StatusLine(sys.stderr)))
+    summary = asyncio.run(_fly_and_record(setup, uri, out, bus=bus, fast=args.fast,
+                                          seed=args.seed, status=StatusLine(sys.stderr)))
     print(json.dumps(summary) if args.json else format_summary(summary), flush=True)
     return 0
 
@@ -132,11 +136,30 @@ def _fresh_folder(setup: FlightSetup) -> Path:
     return folder
 
 
+class SimulatedDrone(Protocol):
+    """What `fly` reads of the emulator's simulated drone: the seed, the truth, the score."""
+
+    @property
+    def seed(self) -> int: ...
+    @property
+    def time_s(self) -> float: ...
+    def trajectory(self) -> Iterable[TruePose]: ...
+    def score(self) -> Mapping[str, Any]: ...
+
+
+class Emulator(Protocol):
+    """The in-process emulator (sim_bridge's `LockstepEmulator` or `RealtimeEmulator`)."""
+
+    @property
+    def sim(self) -> SimulatedDrone: ...
+    def runtime_time_s(self, sim_time_s: float) -> float: ...
+
+
 @dataclass
 class _Emulated:
     """The in-process emulator: its link and clock, and how to read its truth."""
 
-    emulator: Any  # sim_bridge.inprocess_link.LockstepEmulator | RealtimeEmulator
+    emulator: Emulator
     link: DroneLink
     clock: Clock
 
@@ -163,8 +186,9 @@ async def _emulator(setup: FlightSetup, *, fast: bool, seed: int | None,
                         EventLoopClock())
 
 
-async def _fly(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None, fast: bool,
-               seed: int | None, status: StatusLine | None) -> dict[str, Any]:
+async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None,
+                          fast: bool, seed: int | None, status: StatusLine | None,
+                          ) -> dict[str, Any]:
     """Fly, write the log, the truth (emulator) and the plot; return the summary."""
     runtime = setup.runtime
     out.mkdir(parents=True, exist_ok=True)
@@ -209,12 +233,12 @@ async def _fly(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None
                         "tlog": None if tlog is None else str(tlog)},
                 on_tick=status.show if status is not None else None)
             try:
-                mission = await flight.run()
+                core = await flight.run()
             finally:
                 if status is not None:
                     status.close()
             if emulated is not None:
-                _write_truth(writer, emulated.emulator, mission.start_s)
+                _write_truth(writer, emulated.emulator, core.summary().start_s)
     except BaseException:
         writer.close()
         if writer.records == 0:  # never connected: leave no empty files behind
@@ -235,17 +259,18 @@ async def _fly(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None
 
 def _ardrone(uri: str, connect_timeout_s: float) -> DroneLink:
     """An AR.Drone 2.0 link (imported when asked for: its video decoder is heavy)."""
-    from groundstation.link.ardrone.adapter import ArdroneParams, ArdroneUdpLink
+    from groundstation.link.ardrone.adapter import ArdroneUdpLink
+    from groundstation.link.ardrone.params import ArdroneParams
 
     return ArdroneUdpLink.from_uri(uri, ArdroneParams(connect_timeout_s=connect_timeout_s))
 
 
-def _write_truth(writer: FlightLogWriter, emulator: Any, start_s: float) -> None:
+def _write_truth(writer: FlightLogWriter, emulator: Emulator, start_s: float) -> None:
     """The emulator's true trajectory and score, on the flight's time axis."""
     sim = emulator.sim
     now = time.monotonic()
     for record in truth_records(sim.trajectory(),
-                                lambda t: float(emulator.runtime_time_s(t)) - start_s,
+                                lambda t: emulator.runtime_time_s(t) - start_s,
                                 sim.score(), sim.time_s):
         writer.append(record, now)
 
@@ -280,16 +305,18 @@ class StatusLine:
 
     @staticmethod
     def line(view: TickView) -> str:
-        e = view.estimate
+        tick, f = view.snapshot, view.figures
+        e, sample = tick.estimate, tick.telemetry
         where = "x -- y --" if e is None else f"x {e.x_m:5.2f} y {e.y_m:5.2f}"
-        z = "--" if view.altitude_m is None else f"{view.altitude_m:4.2f}"
+        z = "--" if sample is None else f"{sample.altitude_m:4.2f}"
         goal = ("--" if e is None else
-                f"{math.hypot(e.x_m - view.goal[0], e.y_m - view.goal[1]):4.2f} m")
-        error = "--" if view.path_error_m is None else f"{view.path_error_m * 100:4.1f} cm"
-        f = view.figures
-        safety = "" if view.action == "none" else f" [{view.action}: {', '.join(view.reasons)}]"
-        return (f"t {view.t_s:6.1f} s {view.phase:<8}{safety} {where} z {z} m | goal {goal} | "
-                f"path error {error} | ticks {f.count} overruns {f.overruns} "
+                f"{math.hypot(e.x_m - tick.goal[0], e.y_m - tick.goal[1]):4.2f} m")
+        error = "--" if tick.path_error_m is None else f"{tick.path_error_m * 100:4.1f} cm"
+        action = tick.verdict.action.name.lower()
+        safety = ("" if action == "none"
+                  else f" [{action}: {', '.join(tick.verdict.reasons)}]")
+        return (f"t {tick.t_s:6.1f} s {tick.phase.value:<8}{safety} {where} z {z} m | "
+                f"goal {goal} | path error {error} | ticks {f.count} overruns {f.overruns} "
                 f"p99 {f.compute_ms_p99:.1f} ms")
 
     def close(self) -> None:

@@ -17,7 +17,8 @@ import numpy as np
 
 from groundstation.errors import InputError
 from groundstation.localization.camera import CameraModel
-from groundstation.localization.localizer import Fix, Localizer
+from groundstation.localization.fix import Fix
+from groundstation.localization.localizer import Localizer
 from groundstation.localization.settings import load_camera, load_localization
 
 HELP = "read the floor tiles in a bottom-camera image and print the drone's pose"

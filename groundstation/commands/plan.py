@@ -17,7 +17,8 @@ from typing import Any
 from groundstation.errors import InputError
 from groundstation.planning.params import METHODS
 from groundstation.planning.replanning import Navigation
-from groundstation.plots.room import PathLayer, save_room_png
+from groundstation.planning.scenario_navigation import navigate_scenario
+from groundstation.plots.room import PathLayer, room_figure
 from groundstation.scenario import Scenario, load_planner_defaults, load_scenario
 
 HELP = "plan a scenario's path (MPFM, PFM or MPFM with the global layer) and report it"
@@ -39,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, base_planner=base)
     method = args.method or scenario.planner.method
     began = time.perf_counter()
-    navigation = scenario.navigate(method)
+    navigation = navigate_scenario(scenario, method)
     compute_ms = (time.perf_counter() - began) * 1e3
     if args.png is not None:
         _draw(args.png, scenario, navigation, method)
@@ -74,9 +75,10 @@ def _draw(path: Path, scenario: Scenario, navigation: Navigation, method: str) -
     layers.append(PathLayer(navigation.path, "designed", "path"))
     if len(navigation.plans) > 1:
         layers[0] = PathLayer(navigation.plans[0].waypoints, "superseded", "first plan")
+    figure = room_figure(scenario, sensed={unknown[i] for i in navigation.sensed},
+                         paths=layers, replan_points=navigation.replan_points,
+                         title=f"{scenario.name} - {method}: {navigation.outcome}")
     try:
-        save_room_png(path, scenario, sensed={unknown[i] for i in navigation.sensed},
-                      paths=layers, replan_points=navigation.replan_points,
-                      title=f"{scenario.name} - {method}: {navigation.outcome}")
+        figure.savefig(path, dpi=figure.dpi, format="png")
     except OSError as exc:
         raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None

@@ -21,7 +21,8 @@ from typing import Any, TextIO
 import zenoh
 
 from groundstation.bus import schema
-from groundstation.bus.zenoh_bus import DEFAULT_ENDPOINT, BusParams, open_session
+from groundstation.bus.settings import DEFAULT_ENDPOINT, BusParams
+from groundstation.bus.zenoh_bus import open_session
 from groundstation.errors import ConfigError, InputError
 
 HELP = "print the live state of every vehicle on the zenoh bus"

@@ -22,13 +22,15 @@ import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import control
 import numpy as np
 import scipy.linalg
 
 from groundstation.config import require
+
+if TYPE_CHECKING:
+    import control
 
 Axis = Literal["x", "y", "altitude", "yaw"]
 AXES: tuple[Axis, ...] = ("x", "y", "altitude", "yaw")
@@ -91,6 +93,8 @@ def state_space(plant: AxisPlant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def continuous_tf(plant: AxisPlant, pade_order: int | None = None) -> control.TransferFunction:
     """The continuous transfer function; the dead time as a Padé approximant when asked."""
+    import control  # here, for the analysis only: the flight core steps no python-control
+
     den = [plant.time_constant_s, 1.0, 0.0] if plant.integrating else [plant.time_constant_s, 1.0]
     tf = control.tf([plant.gain], den)
     if pade_order is not None and plant.delay_s > 0:

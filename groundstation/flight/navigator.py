@@ -5,28 +5,41 @@ range sensor finds (`ObstacleMap`: black, then orange once sensed) and designs p
 planner (`plan_path`, MPFM with the global layer by default). A sensed obstacle that enters
 the remaining path's inflated corridor (closer than the safety margin, `path_blocked`) makes
 the path obsolete: the mission re-plans from where the drone is. Every path is kept with its
-revision, reason and time, for the bus, the log and the flight plot.
+revision, reason and time, for the bus, the log and the flight plot; how long the planner
+took is read with the `plan_timer` given (none by default: the navigator reads no clock).
 """
 
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from groundstation.flight.obstacle_map import Box, ObstacleMap, ObstacleMapParams
-from groundstation.planning import PlannerParams, PlanResult, path_blocked, plan_path
 from groundstation.planning.geometry import BoxLike, Point
 from groundstation.planning.obstacle_model import Workspace
+from groundstation.planning.params import PlannerParams
+from groundstation.planning.planner import PlanResult, plan_path
+from groundstation.planning.replanning import path_blocked
 from groundstation.scenario import Scenario
 from groundstation.types import RangeReading
 
-PathReason = str
+PathReason = Literal["plan", "replan", "goal"]
 """Why a path was designed: "plan" (the first), "replan" (around a sensed obstacle) or
 "goal" (an operator's new goal): the `reason` of the bus's path payload."""
+
+PlanTimer = Callable[[], float]
+"""A monotonic clock in seconds, read around each plan for its `plan_ms` (the runtime passes
+`time.perf_counter`)."""
+
+
+def no_timer() -> float:
+    """The default `PlanTimer`: always 0, so every `plan_ms` is 0 and identical inputs give
+    identical paths and events."""
+    return 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,9 +58,10 @@ class Navigator:
     """Known map, sensed obstacles, the goal and the paths designed so far."""
 
     def __init__(self, scenario: Scenario, planner: PlannerParams,
-                 map_params: ObstacleMapParams) -> None:
+                 map_params: ObstacleMapParams, *, plan_timer: PlanTimer = no_timer) -> None:
         self.scenario = scenario
         self.planner = planner
+        self._plan_timer = plan_timer
         room = scenario.room
         self.known = tuple(Box(o.x_m, o.y_m, o.width_m, o.depth_m)
                            for o in scenario.known_obstacles)
@@ -83,10 +97,10 @@ class Navigator:
     def plan(self, start: Point, time_s: float, reason: PathReason) -> DesignedPath | None:
         """Design a path from `start` to the goal around every obstacle known now; None (and
         `last_plan` says why) when the planner did not reach the goal."""
-        began = time.perf_counter()
+        began_s = self._plan_timer()
         result = plan_path(self.scenario.room, [*self.known, *self.sensed], start, self.goal,
                            self.planner)
-        plan_ms = (time.perf_counter() - began) * 1000.0
+        plan_ms = (self._plan_timer() - began_s) * 1000.0
         self.last_plan = result
         if not result.reached:
             return None

@@ -1,26 +1,37 @@
 """What goes into one control tick and what comes out of it: plain values, no behaviour.
 
-The asyncio loop gathers a `TickInputs` (everything that arrived since the previous tick),
-the pure `Mission` turns it into a `TickOutput` (the command to send, a link request, the
-events, the record for the flight log), and the loop carries that out.
+The runtime gathers a `TickInputs` (everything that arrived since the previous tick), the
+pure `FlightCore` turns it into a `TickOutput`: what to do (the command to send, a link
+request, the events, whether the flight is over) and a `TickSnapshot`, the frozen picture of
+the tick (estimate, telemetry, verdict, phase, goal, path, follower figures, the obstacles
+when they changed). The runtime builds the flight log's tick record
+(`runtime.records.tick_record`), the bus's state payload (`bus.schema.state_report`) and the
+live display line from the snapshot, each in one place, and never reads the core's state.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
-from groundstation.bus.schema import EventKind
-from groundstation.localization.localizer import Fix
+from groundstation.control.follower import FollowerStatus
+from groundstation.flight.estimator import Estimate
+from groundstation.flight.events import FlightEvent
+from groundstation.flight.navigator import DesignedPath
+from groundstation.flight.obstacle_map import Box
+from groundstation.flight.safety import Verdict
+from groundstation.localization.fix import Fix
+from groundstation.planning.geometry import Point
 from groundstation.types import Command, OperatorCommand, RangeReading, Telemetry
 
 Request = Literal["takeoff", "land", "emergency"]
 
 
 class Phase(enum.StrEnum):
-    """The mission's phases (published as `phase` on the bus and in the log)."""
+    """The flight's phases (published as `phase` on the bus and in the log)."""
 
     CHECKS = "checks"  # on the ground: fresh telemetry, camera frames, battery
     TAKEOFF = "takeoff"  # the link's take-off call is running
@@ -30,7 +41,7 @@ class Phase(enum.StrEnum):
     NO_PATH = "no_path"  # no path (or no progress): hovering, waiting for a new goal
     ABORT = "abort"  # an operator abort: hovering, then landing
     LANDING = "landing"  # the link's land call is running
-    LANDED = "landed"  # the mission is over
+    LANDED = "landed"  # the flight is over
 
 
 AIRBORNE = frozenset({Phase.TAKEOFF, Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH,
@@ -72,24 +83,74 @@ class TickInputs:
 
 
 @dataclass(frozen=True, slots=True)
-class MissionEvent:
-    """Something that happened: a phase change, a re-plan, a failsafe, a command, the link."""
+class ObstacleUpdate:
+    """The obstacle map after a change: the scenario's known boxes and those sensed so far."""
 
-    time_s: float  # since the flight started
-    kind: EventKind
-    message: str
-    details: Mapping[str, object] = field(default_factory=dict)
+    revision: int  # 1 for the first change
+    known: tuple[Box, ...]
+    sensed: tuple[Box, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class TickSnapshot:
+    """How the flight stood at the end of one tick."""
+
+    now_s: float  # the tick's time on the runtime's clock
+    start_s: float  # when the flight started, on the same clock
+    phase: Phase
+    verdict: Verdict  # the safety supervisor's, as of this tick
+    telemetry: Telemetry | None  # the newest finite sample so far
+    telemetry_samples: int  # samples that arrived for this tick
+    fixes: tuple[FixReport, ...]  # the frames read for this tick
+    ranges: int  # range sweeps that arrived for this tick
+    estimate: Estimate | None  # at `now_s`: computed once per tick
+    path: DesignedPath | None  # the current designed path
+    goal: Point
+    follower: FollowerStatus | None  # in FOLLOW and HOVER only
+    obstacles: ObstacleUpdate | None  # only when the sensed obstacles changed this tick
+
+    @property
+    def t_s(self) -> float:
+        """Seconds since the flight started."""
+        return self.now_s - self.start_s
+
+    @property
+    def path_error_m(self) -> float | None:
+        """The distance from the designed path; None without a path or a finite one."""
+        status = self.follower
+        if status is None or not math.isfinite(status.path_error_m):
+            return None
+        return status.path_error_m
 
 
 @dataclass(frozen=True, slots=True)
 class TickOutput:
-    """What the loop does after the tick."""
+    """What the runtime does after the tick, and the tick's snapshot."""
 
     command: Command | None  # send this now; None: send nothing (on the ground)
     request: Request | None  # start this link request (take-off, land)
-    events: tuple[MissionEvent, ...]
-    path_changed: bool
-    obstacles_changed: bool
-    record: Mapping[str, object]  # the tick's flight-log record (without the timing)
+    events: tuple[FlightEvent, ...]
+    path_changed: bool  # `snapshot.path` is new this tick
     newest_fix_capture_s: float | None  # capture time of the newest fix used this tick
-    done: bool  # the mission is over: stop the loop
+    done: bool  # the flight is over: stop the loop
+    snapshot: TickSnapshot
+
+    @property
+    def obstacles_changed(self) -> bool:
+        return self.snapshot.obstacles is not None
+
+
+@dataclass(frozen=True, slots=True)
+class FlightSummary:
+    """How the flight ended, from the core's side (the flight log's `end` record)."""
+
+    start_s: float
+    outcome: str | None
+    reached: bool
+    phase: Phase
+    replans: int  # re-plans for sensed obstacles
+    takeoff_t_s: float | None  # since the flight started
+    landed_t_s: float | None
+    counters: Mapping[str, int]  # what the core dropped or replaced
+    estimator_rejected: int
+    map_hits_ignored: int

@@ -1,14 +1,18 @@
-"""Drone links: wire codecs (pure) and the adapters behind the `DroneLink` port.
+"""Drone links: a folder per protocol, beside the plumbing every adapter shares.
 
-- `mavlink_codec`: MAVLink bytes ⇄ project values (frames, counters, axis conventions);
-- `mavlink_udp`: the MAVLink-over-UDP adapter (`mavlink+udp://`);
-- `mjpeg_reader`: the HTTP MJPEG camera client a MAVLink camera advertises;
-- `ardrone_at`, `ardrone_navdata`, `ardrone_pave`, `ardrone_options`, `ardrone_config`,
-  `h264`: the AR.Drone 2.0 codecs (AT commands, navdata, PaVE video, H.264 via PyAV);
-- `ardrone_udp` (with `ardrone_video`): the AR.Drone 2.0 adapter (`ardrone://`);
+- `mavlink/`: MAVLink over UDP (`mavlink+udp://`); `ardrone/`: the AR.Drone 2.0 (`ardrone://`);
 - `loopback`: an in-memory link pair with seeded impairments, for tests and simulation;
 - `registry`: the explicit URI-scheme registry the entry points fill;
-- `latest`: the latest-value mailbox behind every stream; `tlog`: the .tlog writer.
+- `uri`: the one link-URI query parser (typed keys per scheme, unknown keys refused);
+- `datagram`: the one asyncio UDP endpoint every adapter opens;
+- `waiting`: deadlines on a `Clock`, waiting for a flight state or for the drone to be heard;
+- `tasks`: a link's background tasks, crash-logged and stopped by cancel-and-wait;
+- `counters`: the counters every link keeps, under one name and meaning;
+- `stamp_clock`: camera capture stamps mapped onto the ground station's clock;
+- `mjpeg`: the HTTP MJPEG camera client a MAVLink camera advertises;
+- `h264`: H.264 decoding and encoding via PyAV (the AR.Drone's video);
+- `tlog`: the .tlog writer.
 
-Importing this package imports none of them: pick what you use.
+The latest-value holder behind every stream is `groundstation.mailbox`. Importing this
+package imports none of them: pick what you use.
 """

@@ -29,13 +29,10 @@ from typing import Generic, Literal, Self, TypeVar
 
 from groundstation.config import require
 from groundstation.errors import CommandDeniedError, LinkTimeoutError
-from groundstation.link.latest import (
-    EventLoopClock,
-    Latest,
-    cancel_and_wait,
-    wait_for_flight_state,
-    within,
-)
+from groundstation.link.counters import overwritten_counters
+from groundstation.link.tasks import LinkTasks
+from groundstation.link.waiting import EventLoopClock, wait_for_flight_state, within
+from groundstation.mailbox import Mailbox
 from groundstation.ports import Clock
 from groundstation.types import (
     CameraFrame,
@@ -222,21 +219,22 @@ class LoopbackLink:
             self._receive, downlink, clock, random.Random(f"{seed}/downlink"))
         vehicle.downlink = self.downlink
         self._vehicle = vehicle
-        self._telemetry: Latest[Telemetry] = Latest()
-        self._frames: Latest[CameraFrame] = Latest()
-        self._ranges: Latest[RangeReading] = Latest()
+        self._telemetry: Mailbox[Telemetry] = Mailbox.latest_value("telemetry")
+        self._frames: Mailbox[CameraFrame] = Mailbox.latest_value("frames")
+        self._ranges: Mailbox[RangeReading] = Mailbox.latest_value("ranges")
         self._answers: dict[int, asyncio.Future[_Answer]] = {}
         self._request_ids = itertools.count(1)
         self._heard = asyncio.Event()
         self._last_heard_s = -math.inf
         self._connected = False
-        self._tasks: list[asyncio.Task[None]] = []
+        self._tasks = LinkTasks("loopback")
         self._tx_nan_zeroed = 0
         self._tx_clamped = 0
 
     async def __aenter__(self) -> Self:
-        for run in (self.uplink.run, self.downlink.run, self._watchdog):
-            self._tasks.append(asyncio.get_running_loop().create_task(run()))
+        for name, run in (("uplink", self.uplink.run), ("downlink", self.downlink.run),
+                          ("watchdog", self._watchdog)):
+            self._tasks.spawn(run(), name)
         deadline_s = self._clock.now_s() + self.params.connect_timeout_s
         try:
             await within(self._clock, deadline_s, self._heard.wait())
@@ -254,8 +252,7 @@ class LoopbackLink:
         await self._close()
 
     async def _close(self) -> None:
-        await cancel_and_wait(self._tasks)
-        self._tasks.clear()
+        await self._tasks.stop()
         for mailbox in (self._telemetry, self._frames, self._ranges):
             mailbox.close()
         self._connected = False
@@ -299,9 +296,7 @@ class LoopbackLink:
     @property
     def counters(self) -> Mapping[str, int]:
         merged = {"tx_nan_zeroed": self._tx_nan_zeroed, "tx_clamped": self._tx_clamped,
-                  "telemetry_overwritten": self._telemetry.overwritten,
-                  "frames_overwritten": self._frames.overwritten,
-                  "ranges_overwritten": self._ranges.overwritten}
+                  **overwritten_counters(self._telemetry, self._frames, self._ranges)}
         for name, channel in (("uplink", self.uplink), ("downlink", self.downlink)):
             for f in fields(channel.counters):
                 merged[f"{name}_{f.name}"] = getattr(channel.counters, f.name)

@@ -27,6 +27,7 @@ import numpy as np
 from groundstation.config import require
 from groundstation.localization import corners
 from groundstation.localization.camera import CameraModel
+from groundstation.localization.fix import Fix
 from groundstation.localization.grey_input import GreyImage, to_grey
 from groundstation.localization.homography import CORNER_SIGNS, square_to_quads
 from groundstation.localization.pattern import FloorPattern
@@ -114,23 +115,6 @@ class LocalizerParams:
             "max_altitude_m",
             "must exceed min_altitude_m",
         )
-
-
-@dataclass(frozen=True)
-class Fix:
-    """One frame's localization: the drone in the room frame and how much to trust it."""
-
-    x_m: float
-    y_m: float
-    yaw_rad: float
-    altitude_m: float
-    """The altitude used: the one given, or the one read from the tiles' apparent size."""
-    quality: float
-    """0..1: contrast certainty x geometric consistency x altitude agreement."""
-    tile: tuple[int, int]
-    """The code of the accepted tile nearest to the drone."""
-    tiles_seen: int
-    """Tiles read and accepted in this frame."""
 
 
 @dataclass(frozen=True)

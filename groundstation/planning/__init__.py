@@ -1,6 +1,6 @@
 """Path planning core (section IV of the paper): pure numpy, no I/O, no clock.
 
-One algorithm per module:
+One algorithm per module (importing the package imports none of them):
 - `params`: `PlannerParams`, the methods `pfm`, `mpfm`, `mpfm+global`.
 - `geometry`: exact distances between points, segments and boxes.
 - `obstacle_model`: safety margins, point-obstacle decomposition, walls (`Workspace`).
@@ -9,12 +9,5 @@ One algorithm per module:
 - `global_route` and `route_tracker`: the global layer and the intermediate goals it supplies.
 - `planner`: `plan_path`, one plan over the known obstacles.
 - `replanning`: `navigate` (Fig. 8: sense, re-plan from here) and `path_blocked`.
+- `scenario_navigation`: `navigate_scenario`, a scenario's whole mission planned offline.
 """
-
-from groundstation.planning.outcome import OUTCOMES, Outcome
-from groundstation.planning.params import METHODS, Method, PlannerParams
-from groundstation.planning.planner import PlanResult, plan_path
-from groundstation.planning.replanning import Navigation, navigate, path_blocked
-
-__all__ = ["METHODS", "OUTCOMES", "Method", "Navigation", "Outcome", "PlanResult",
-           "PlannerParams", "navigate", "path_blocked", "plan_path"]

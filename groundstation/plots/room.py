@@ -3,15 +3,14 @@
 Walls as a bounding rectangle, known obstacles red, unknown ones black until sensed and
 orange after, every safety region (the inflation of obstacles and walls) yellow, the designed path
 black, flown paths blue and ground truth green, start and goal, re-plan points, and the
-outcome in the title. `draw_room` draws onto any `Axes`; `room_figure` and `save_room_png`
-make a stand-alone figure on the Agg canvas, without pyplot.
+outcome in the title. `draw_room` draws onto any `Axes`; `room_figure` makes a stand-alone
+figure on the Agg canvas, without pyplot (`figure.savefig(path, dpi=figure.dpi)` writes it).
 """
 
 from __future__ import annotations
 
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Literal
 
 from matplotlib.axes import Axes
@@ -147,20 +146,3 @@ def room_figure(
               title=title)
     figure.tight_layout()
     return figure
-
-
-def save_room_png(
-    path: str | Path,
-    scenario: Scenario,
-    *,
-    size_px: tuple[int, int] = (800, 800),
-    dpi: int = 100,
-    sensed: Collection[int] = (),
-    paths: Sequence[PathLayer] = (),
-    replan_points: Sequence[Point] = (),
-    title: str | None = None,
-) -> None:
-    """Write the room figure as a PNG of exactly `size_px` pixels."""
-    figure = room_figure(scenario, size_px=size_px, dpi=dpi, sensed=sensed, paths=paths,
-                         replan_points=replan_points, title=title)
-    figure.savefig(path, dpi=dpi, format="png")

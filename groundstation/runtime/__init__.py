@@ -1,12 +1,8 @@
-"""The flight runtime (docs/runtime.md), one piece per module:
+"""The flight runtime (docs/runtime.md): the asyncio side around the pure flight core.
 
-- `flight_loop`: `FlightRuntime`, the asyncio loop: the 15 Hz tick on absolute deadlines,
-  the pumps and mailboxes (`mailbox`), the localization worker, the bus and the log;
-- `mission`: `Mission`, the pure per-tick flight logic (phases, safety overrides), with its
-  inputs and outputs in `tick_io`;
-- `navigator`: the map, the sensed obstacles (`obstacle_map`) and the designed paths;
-- `estimator`: delayed tile fixes fused with telemetry velocities;
-- `safety`: the reliability plan's rules as a per-tick verdict;
+- `flight_loop`: `FlightRuntime`, the 15 Hz tick on absolute deadlines, the pumps and
+  mailboxes, the localization worker, the link requests; it steps `flight.core.FlightCore`
+  and builds the bus payloads, the log records and the live view from each tick's snapshot;
 - `params` and `setup`: the `[runtime]` tables and a flight's whole configuration;
 - `flight_log`, `records`, `summary`, `tick_stats`: the flight log and what is read from it.
 """

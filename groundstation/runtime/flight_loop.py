@@ -1,6 +1,7 @@
-"""The flight runtime: the 15 Hz control tick on absolute deadlines, driving the pure `Mission`.
+"""The flight runtime: the 15 Hz control tick on absolute deadlines, driving the pure
+`FlightCore` (groundstation.flight).
 
-    async with FlightRuntime(...) as runtime: ...      # or: mission = await runtime.run()
+    core = await FlightRuntime(...).run()
 
 `run()` connects the link (its own connect timeout, and a wall-clock bound around it), then
 one `asyncio.TaskGroup` owns every task:
@@ -10,14 +11,16 @@ one `asyncio.TaskGroup` owns every task:
 - the localization worker (real time, `localization = "thread"`): the newest frame is read
   in a worker thread (`asyncio.to_thread`), so a slow frame never delays a tick; in lockstep
   (`"inline"`) the tick reads it itself, so results do not depend on thread timing;
-- the link requests the mission asks for (take-off, land), each bounded by its timeout;
+- the link requests the core asks for (take-off, land), each bounded by its timeout;
 - the control tick itself: deadline k = t0 + k T on the `Clock` (never `sleep(T)`, so errors
   never add up); a tick that ends after the next deadline is an overrun, and deadlines
   already past are skipped rather than run in a burst. Each tick gathers what arrived,
-  steps the mission, sends its command, starts its request, publishes on the bus (state
-  every tick, path and obstacles on change, events) and appends to the flight log.
+  steps the core, sends its command, starts its request, then builds everything else from
+  the step's output alone (its `TickSnapshot`): the bus payloads (state every tick, path and
+  obstacles on change, events), the flight log's records and the live view (`TickView`).
+  The runtime never reads the core's state; the `end` record comes from `core.summary()`.
 
-Stopping is deterministic: when the mission is done the pumps are cancelled and awaited.
+Stopping is deterministic: when the flight is done the pumps are cancelled and awaited.
 On any exception while the drone may be in the air, the runtime sends HOVER and then asks
 the link to land before re-raising, so the drone is never left on its last command.
 """
@@ -39,28 +42,32 @@ from groundstation.bus import schema
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
 from groundstation.errors import GroundstationError, LinkTimeoutError
-from groundstation.flight.estimator import Estimate
-from groundstation.flight.mission import Mission
-from groundstation.flight.params import RuntimeParams
+from groundstation.flight.core import FlightCore
 from groundstation.flight.tick_io import (
+    AIRBORNE,
     ActionResult,
     FixReport,
+    FlightSummary,
     Phase,
     Request,
     TickInputs,
     TickOutput,
+    TickSnapshot,
 )
-from groundstation.localization.localizer import Fix, Localizer
-from groundstation.planning import PlannerParams
+from groundstation.localization.fix import Fix
+from groundstation.localization.localizer import Localizer
+from groundstation.mailbox import Mailbox
+from groundstation.planning.params import PlannerParams
 from groundstation.ports import Bus, Clock, CommandInbox, DroneLink
 from groundstation.runtime.flight_log import FlightLogWriter
-from groundstation.runtime.mailbox import Mailbox
+from groundstation.runtime.params import RuntimeParams
 from groundstation.runtime.records import (
     LOG_SCHEMA,
     event_record,
     obstacles_record,
     path_record,
     scenario_snapshot,
+    tick_record,
 )
 from groundstation.runtime.tick_stats import TickStats
 from groundstation.scenario import Scenario
@@ -100,17 +107,19 @@ def tile_localizer(localizer: Localizer) -> Localize:
 
 @dataclass(frozen=True, slots=True)
 class TickView:
-    """What one tick looked like, for a live display."""
+    """What one tick looked like, for a live display: the core's snapshot and the loop's
+    own figures."""
 
-    t_s: float
-    phase: str
-    action: str
-    reasons: tuple[str, ...]
-    estimate: Estimate | None
-    altitude_m: float | None
-    goal: tuple[float, float]
-    path_error_m: float | None
+    snapshot: TickSnapshot
     figures: schema.TickFigures
+
+    @property
+    def t_s(self) -> float:
+        return self.snapshot.t_s
+
+    @property
+    def phase(self) -> Phase:
+        return self.snapshot.phase
 
 
 class FlightRuntime:
@@ -149,24 +158,23 @@ class FlightRuntime:
         self._on_tick = on_tick
         self.period_s = control.loop_period_s
         self.stats = TickStats()
-        self.mission: Mission | None = None
+        self._phase = Phase.CHECKS  # as of the last tick
         self._telemetry: Mailbox[Telemetry] = Mailbox("telemetry", params.telemetry_buffer)
-        self._frames: Mailbox[CameraFrame] = Mailbox("frames", 1)
+        self._frames: Mailbox[CameraFrame] = Mailbox.latest_value("frames")
         self._ranges: Mailbox[RangeReading] = Mailbox("ranges", params.range_buffer)
         self._fixes: Mailbox[FixReport] = Mailbox("fixes", 4)
         self._history: deque[Telemetry] = deque(maxlen=TELEMETRY_HISTORY)
         self._inbox: CommandInbox | None = None
         self._action: asyncio.Task[None] | None = None
         self._results: list[ActionResult] = []
-        self._obstacle_revision = 0
         self.localization_errors = 0
         self.skipped_ticks = 0
         self.link_counters: Mapping[str, int] = {}
 
     # ---- the whole flight -----------------------------------------------------------------
 
-    async def run(self) -> Mission:
-        """Connect, fly the mission to its end, disconnect. Returns the finished mission."""
+    async def run(self) -> FlightCore:
+        """Connect, fly the mission to its end, disconnect. Returns the finished core."""
         async with contextlib.AsyncExitStack() as stack:
             wall_s = self.params.connect_timeout_s + WALL_GRACE_S
             try:
@@ -176,26 +184,27 @@ class FlightRuntime:
                 raise  # the link's own, which says what it heard
             except TimeoutError:
                 raise LinkTimeoutError(f"no drone connected within {wall_s:g} s") from None
-            mission = Mission(self.scenario, self.params, self.control, self.plant,
-                              self.planner, start_s=self.clock.now_s())
-            self.mission = mission
+            core = FlightCore(self.scenario, self.params, self.control, self.plant,
+                              self.planner, start_s=self.clock.now_s(),
+                              plan_timer=time.perf_counter)
             self._write(self._header_record(), force=True)
             if self.bus is not None:
-                self._inbox = self.bus.serve_commands(self.params.vehicle, mission.goal_problem)
+                self._inbox = self.bus.serve_commands(self.params.vehicle, core.goal_problem)
             try:
-                await self._fly(mission)
+                await self._run_tasks(core)
             except BaseException as exc:
-                await self._make_safe(mission, "interrupted" if isinstance(
+                await self._make_safe("interrupted" if isinstance(
                     exc, asyncio.CancelledError | KeyboardInterrupt) else "failed")
                 if isinstance(exc, BaseExceptionGroup) and len(exc.exceptions) == 1:
                     raise exc.exceptions[0] from None  # one failure: say which, plainly
                 raise
             finally:
                 self.link_counters = dict(self.link.counters)
-                self._write(self._end_record(mission), force=True)
-        return mission
+                self._write(self._end_record(core.summary()), force=True)
+        return core
 
-    async def _fly(self, mission: Mission) -> None:
+    async def _run_tasks(self, core: FlightCore) -> None:
+        """The pumps, the localization worker and the tick loop, in one task group."""
         async with asyncio.TaskGroup() as group:
             pumps = [
                 group.create_task(self._pump(self.link.telemetry(), self._telemetry,
@@ -205,15 +214,15 @@ class FlightRuntime:
             ]
             if not self._inline:
                 pumps.append(group.create_task(self._localization_worker(), name="localize"))
-            await self._tick_loop(mission, group)
+            await self._tick_loop(core, group)
             for task in [*pumps, *([self._action] if self._action is not None else [])]:
                 task.cancel()
 
-    async def _make_safe(self, mission: Mission, what: str) -> None:
+    async def _make_safe(self, what: str) -> None:
         """The loop failed or was interrupted: if the drone may be flying, hover and land."""
-        if not mission.airborne:
+        if self._phase not in AIRBORNE:
             return
-        log.error("flight loop %s in phase %s: hovering and landing", what, mission.phase.value)
+        log.error("flight loop %s in phase %s: hovering and landing", what, self._phase.value)
         self.link.send_command(HOVER)
         land_s = self.params.mission.land_timeout_s
         try:
@@ -274,7 +283,7 @@ class FlightRuntime:
 
     # ---- the tick -------------------------------------------------------------------------
 
-    async def _tick_loop(self, mission: Mission, group: asyncio.TaskGroup) -> None:
+    async def _tick_loop(self, core: FlightCore, group: asyncio.TaskGroup) -> None:
         clock, period = self.clock, self.period_s
         t0 = clock.now_s()
         k = 0
@@ -288,20 +297,25 @@ class FlightRuntime:
                 k += behind
             began = time.perf_counter()
             inputs = self._gather(start)
-            out = mission.step(inputs)
-            self._carry_out(out, mission, group, start - mission.start_s)
+            out = core.step(inputs)
+            self._phase = out.snapshot.phase
+            self._carry_out(out, group)
             compute_ms = (time.perf_counter() - began) * 1000.0
             sent_s = clock.now_s()
             latency_ms = (None if out.newest_fix_capture_s is None
                           else (sent_s - out.newest_fix_capture_s) * 1000.0)
             overran = sent_s > t0 + (k + 1) * period
             self.stats.add(compute_ms, latency_ms, overruns=int(overran))
-            self._publish_state(mission, sent_s)
-            self._write({**out.record, "timing": {
+            figures = self.stats.figures()
+            if self.bus is not None:
+                self._publish("state", schema.state_payload(schema.state_report(
+                    out.snapshot, vehicle=self.params.vehicle, unix_time_s=time.time(),
+                    link_connected=self.link.connected, figures=figures)))
+            self._write({**tick_record(out), "timing": {
                 "compute_ms": compute_ms, "lateness_ms": (start - deadline) * 1000.0,
                 "latency_ms": latency_ms, "overrun": overran, "skipped": max(0, behind)}})
             if self._on_tick is not None:
-                self._on_tick(self._view(mission, start))
+                self._on_tick(TickView(out.snapshot, figures))
             if out.done:
                 return
             k += 1
@@ -333,8 +347,7 @@ class FlightRuntime:
         return FixReport(frame.capture_time_s, frame.sequence, fix,
                          (time.perf_counter() - began) * 1000.0)
 
-    def _carry_out(self, out: TickOutput, mission: Mission, group: asyncio.TaskGroup,
-                   t_s: float) -> None:
+    def _carry_out(self, out: TickOutput, group: asyncio.TaskGroup) -> None:
         if out.command is not None:
             self.link.send_command(out.command)
         if out.request is not None:
@@ -347,77 +360,26 @@ class FlightRuntime:
             self._publish("events", schema.event_payload(
                 vehicle=self.params.vehicle, time_s=event.time_s, unix_time_s=time.time(),
                 kind=event.kind, message=event.message, details=event.details))
-        navigator = mission.navigator
-        if out.path_changed and navigator.path is not None:
-            path = navigator.path
+        tick = out.snapshot
+        if out.path_changed and tick.path is not None:
+            path = tick.path
             self._write(path_record(path))
             self._publish("path", schema.path_payload(
                 vehicle=self.params.vehicle, time_s=path.time_s, revision=path.revision,
                 reason=path.reason, waypoints=path.waypoints, goal=path.goal))
-        if out.obstacles_changed:
-            self._obstacle_revision += 1
-            self._write(obstacles_record(t_s, self._obstacle_revision, navigator.sensed))
+        if tick.obstacles is not None:
+            obstacles = tick.obstacles
+            self._write(obstacles_record(tick.t_s, obstacles))
             self._publish("obstacles", schema.obstacles_payload(
-                vehicle=self.params.vehicle, time_s=t_s, revision=self._obstacle_revision,
-                inflation_m=self.planner.safety_margin_m, known=navigator.known,
-                sensed=navigator.sensed))
+                vehicle=self.params.vehicle, time_s=tick.t_s, revision=obstacles.revision,
+                inflation_m=self.planner.safety_margin_m, known=obstacles.known,
+                sensed=obstacles.sensed))
 
     # ---- outputs --------------------------------------------------------------------------
 
     def _publish(self, topic: schema.Topic, payload: Mapping[str, object]) -> None:
         if self.bus is not None:
             self.bus.publish(schema.topic_key(self.params.vehicle, topic), payload)
-
-    def _publish_state(self, mission: Mission, now_s: float) -> None:
-        if self.bus is None:
-            return
-        estimate = mission.estimator.estimate(now_s)
-        sample = mission.telemetry
-        goal = mission.navigator.goal
-        nan = math.nan
-        x, y = (estimate.x_m, estimate.y_m) if estimate is not None else (nan, nan)
-        self._publish("state", schema.state_payload(schema.StateReport(
-            vehicle=self.params.vehicle,
-            time_s=now_s - mission.start_s,
-            unix_time_s=time.time(),
-            phase=mission.phase.value,
-            x_m=x, y_m=y,
-            z_m=sample.altitude_m if sample is not None else nan,
-            yaw_rad=estimate.yaw_rad if estimate is not None else nan,
-            vx_mps=estimate.vx_mps if estimate is not None else nan,
-            vy_mps=estimate.vy_mps if estimate is not None else nan,
-            vz_mps=sample.vz_mps if sample is not None else nan,
-            sigma_m=estimate.sigma_m if estimate is not None else nan,
-            fix_age_s=estimate.fix_age_s if estimate is not None else nan,
-            fresh=estimate.fresh if estimate is not None else False,
-            battery_pct=sample.battery_pct if sample is not None else None,
-            path_error_m=self._path_error(mission),
-            distance_to_goal_m=math.hypot(x - goal[0], y - goal[1]),
-            goal=goal,
-            link_connected=self.link.connected,
-            tick=self.stats.figures(),
-        )))
-
-    @staticmethod
-    def _path_error(mission: Mission) -> float | None:
-        status = mission.status
-        if status is None or mission.phase not in (Phase.FOLLOW, Phase.HOVER):
-            return None
-        return status.path_error_m if math.isfinite(status.path_error_m) else None
-
-    def _view(self, mission: Mission, now_s: float) -> TickView:
-        sample = mission.telemetry
-        return TickView(
-            t_s=now_s - mission.start_s,
-            phase=mission.phase.value,
-            action=mission.verdict.action.name.lower(),
-            reasons=mission.verdict.reasons,
-            estimate=mission.estimator.estimate(now_s),
-            altitude_m=sample.altitude_m if sample is not None else None,
-            goal=mission.navigator.goal,
-            path_error_m=self._path_error(mission),
-            figures=self.stats.figures(),
-        )
 
     def _write(self, record: Mapping[str, Any], *, force: bool = False) -> None:
         if self.log_writer is None:
@@ -440,29 +402,25 @@ class FlightRuntime:
             **self._header,
         }
 
-    def _end_record(self, mission: Mission) -> dict[str, Any]:
+    def _end_record(self, summary: FlightSummary) -> dict[str, Any]:
         now = self.clock.now_s()
         counters: dict[str, int] = {
-            **mission.counters.as_dict(),
+            **summary.counters,
             **self._telemetry.counters(), **self._frames.counters(),
             **self._ranges.counters(), **self._fixes.counters(),
             "localization_errors": self.localization_errors,
             "skipped_ticks": self.skipped_ticks,
-            "estimator_rejected": mission.estimator.rejected,
-            "map_hits_ignored": mission.navigator.obstacle_map.ignored,
+            "estimator_rejected": summary.estimator_rejected,
+            "map_hits_ignored": summary.map_hits_ignored,
         }
         if self.bus is not None:
             counters.update({f"bus_{k}": v for k, v in self.bus.counters.items()})
         return {
-            "kind": "end", "t_s": now - mission.start_s,
-            "outcome": mission.outcome, "reached": mission.reached,
-            "phase": mission.phase.value, "replans": mission.replans,
-            "takeoff_t_s": _since(mission.takeoff_s, mission.start_s),
-            "landed_t_s": _since(mission.landed_s, mission.start_s),
+            "kind": "end", "t_s": now - summary.start_s,
+            "outcome": summary.outcome, "reached": summary.reached,
+            "phase": summary.phase.value, "replans": summary.replans,
+            "takeoff_t_s": summary.takeoff_t_s,
+            "landed_t_s": summary.landed_t_s,
             "counters": counters,
             "link_counters": dict(self.link_counters),
         }
-
-
-def _since(time_s: float | None, start_s: float) -> float | None:
-    return None if time_s is None else time_s - start_s

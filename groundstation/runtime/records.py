@@ -1,4 +1,6 @@
-"""The records of the flight log besides the ticks: header, paths, obstacles, events, truth.
+"""The records of the flight log, each built in one place: the tick record from the flight
+core's `TickOutput` (`tick_record`), the header's scenario snapshot, paths, obstacles, events
+and the emulator's truth.
 
 Every record is a JSON object with `kind` and `t_s` (seconds since the flight started on the
 runtime's clock); `FlightLogWriter` writes them one per line. The header carries a snapshot
@@ -25,10 +27,11 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
 from groundstation.errors import InputError
+from groundstation.flight.events import FlightEvent
 from groundstation.flight.navigator import DesignedPath
-from groundstation.flight.tick_io import MissionEvent
-from groundstation.planning import PlannerParams
+from groundstation.flight.tick_io import ObstacleUpdate, TickOutput
 from groundstation.planning.geometry import BoxLike
+from groundstation.planning.params import PlannerParams
 from groundstation.scenario import Mission, Obstacle, Room, Scenario, Sensing
 
 LOG_SCHEMA = "groundstation.flight_log/1"
@@ -77,8 +80,49 @@ def path_record(path: DesignedPath) -> dict[str, Any]:
             "goal": list(path.goal), "plan_ms": path.plan_ms}
 
 
-def obstacles_record(t_s: float, revision: int, sensed: Sequence[BoxLike]) -> dict[str, Any]:
-    return {"kind": "obstacles", "t_s": t_s, "revision": revision, "sensed": boxes(sensed)}
+def obstacles_record(t_s: float, obstacles: ObstacleUpdate) -> dict[str, Any]:
+    return {"kind": "obstacles", "t_s": t_s, "revision": obstacles.revision,
+            "sensed": boxes(obstacles.sensed)}
+
+
+def tick_record(out: TickOutput) -> dict[str, Any]:
+    """One tick as the flight log keeps it (the runtime adds its `timing`)."""
+    tick = out.snapshot
+    now, start = tick.now_s, tick.start_s
+    sample, estimate, status, command = tick.telemetry, tick.estimate, tick.follower, out.command
+    return {
+        "kind": "tick",
+        "t_s": tick.t_s,
+        "phase": tick.phase.value,
+        "action": tick.verdict.action.name.lower(),
+        "reasons": list(tick.verdict.reasons),
+        "telemetry": None if sample is None else {
+            "age_s": now - sample.time_s, "altitude_m": sample.altitude_m,
+            "roll_rad": sample.roll_rad, "pitch_rad": sample.pitch_rad,
+            "yaw_rad": sample.yaw_rad, "vx_body_mps": sample.vx_body_mps,
+            "vy_body_mps": sample.vy_body_mps, "vz_mps": sample.vz_mps,
+            "battery_pct": sample.battery_pct, "flight_state": sample.flight_state.value,
+            "samples": tick.telemetry_samples},
+        "fixes": [None if r.fix is None else {
+            "capture_t_s": r.capture_time_s - start, "x_m": r.fix.x_m,
+            "y_m": r.fix.y_m, "yaw_rad": r.fix.yaw_rad, "quality": r.fix.quality,
+            "tiles": r.fix.tiles_seen, "compute_ms": r.compute_ms} for r in tick.fixes],
+        "ranges": tick.ranges,
+        "estimate": None if estimate is None else {
+            "x_m": estimate.x_m, "y_m": estimate.y_m, "yaw_rad": estimate.yaw_rad,
+            "vx_mps": estimate.vx_mps, "vy_mps": estimate.vy_mps,
+            "sigma_m": estimate.sigma_m, "fix_age_s": estimate.fix_age_s,
+            "fresh": estimate.fresh},
+        "path_revision": tick.path.revision if tick.path is not None else 0,
+        "goal": list(tick.goal),
+        "follower": None if status is None else {
+            "path_error_m": status.path_error_m, "progress": status.progress,
+            "distance_to_goal_m": status.distance_to_goal_m,
+            "reference_xy_m": list(status.reference_xy_m), "arrived": status.arrived},
+        "command": None if command is None else [command.forward, command.left, command.up,
+                                                 command.yaw_ccw],
+        "request": out.request,
+    }
 
 
 class TruePose(Protocol):
@@ -111,6 +155,6 @@ def truth_records(points: Iterable[TruePose], flight_time_s: Callable[[float], f
     return records
 
 
-def event_record(event: MissionEvent) -> dict[str, Any]:
+def event_record(event: FlightEvent) -> dict[str, Any]:
     return {"kind": "event", "t_s": event.time_s, "event": event.kind,
             "message": event.message, "details": dict(event.details)}

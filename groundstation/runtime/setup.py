@@ -15,10 +15,10 @@ from typing import Any, TypeVar
 from groundstation.config import build, read_toml
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
-from groundstation.flight.params import RuntimeParams
 from groundstation.localization.localizer import Localizer
 from groundstation.localization.settings import LocalizationConfig
-from groundstation.planning import PlannerParams
+from groundstation.planning.params import PlannerParams
+from groundstation.runtime.params import RuntimeParams
 from groundstation.scenario import Scenario, load_planner_defaults, load_scenario
 
 T = TypeVar("T")

@@ -11,12 +11,14 @@ import asyncio
 import json
 from pathlib import Path
 
+import pytest
 import zenoh
 
 from groundstation.bus import schema
 from groundstation.bus.zenoh_bus import ZenohBus
 from tests.bus.test_schema import GOAL
-from tests.bus.zenoh_fixtures import Collector, bus_params, free_tcp_port, query
+from tests.bus.zenoh_fixtures import Collector, bus_params, query
+from tests.support.ports import free_tcp_port
 
 ATTEMPTS = 50
 
@@ -59,6 +61,7 @@ def session(port: int, user: str | None, password: str | None) -> zenoh.Session:
     return zenoh.open(config)
 
 
+@pytest.mark.realtime
 async def test_only_the_operator_commands_and_a_wrong_password_never_connects(
         tmp_path: Path) -> None:
     port = free_tcp_port()

@@ -7,9 +7,9 @@ import signal
 import sys
 
 from groundstation.types import OperatorGoal
-from tests.bus.zenoh_fixtures import free_tcp_port
 from tests.commands.test_watch import publishing
-from tests.conftest import REPO_ROOT
+from tests.support.paths import REPO_ROOT
+from tests.support.ports import free_tcp_port
 
 
 async def test_the_example_prints_state_and_sends_a_goal() -> None:

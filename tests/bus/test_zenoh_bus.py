@@ -10,12 +10,14 @@ import tomllib
 import pytest
 
 from groundstation.bus import schema
-from groundstation.bus.zenoh_bus import BusParams, ZenohBus, zenoh_config
+from groundstation.bus.settings import BusParams
+from groundstation.bus.zenoh_bus import ZenohBus, zenoh_config
 from groundstation.config import build
 from groundstation.errors import ConfigError
 from groundstation.types import OperatorAbort, OperatorGoal, OperatorLand
 from tests.bus.test_schema import GOAL, report
-from tests.bus.zenoh_fixtures import Collector, bus_params, free_tcp_port, other_session, query
+from tests.bus.zenoh_fixtures import Collector, bus_params, other_session, query
+from tests.support.ports import free_tcp_port
 
 
 async def eventually(condition: object, timeout_s: float = 3.0) -> None:

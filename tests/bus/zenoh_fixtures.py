@@ -5,19 +5,12 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
 import threading
 from typing import Any
 
 import zenoh
 
-from groundstation.bus.zenoh_bus import BusParams
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from groundstation.bus.settings import BusParams
 
 
 def bus_params(port: int, **changes: Any) -> BusParams:

@@ -4,7 +4,6 @@ flight log record by record, the replayed summary, and the errors a user can mak
 from __future__ import annotations
 
 import json
-import socket
 import time
 from pathlib import Path
 
@@ -12,7 +11,8 @@ import pytest
 
 from groundstation.cli import main
 from groundstation.runtime.summary import SUMMARY_KEYS
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
+from tests.support.ports import free_udp_port
 
 ISSUE_KEYS = {"reached", "outcome", "flight_time_s", "replans", "path_error_rms_m",
               "path_error_max_m", "true_path_error_rms_m", "true_path_error_max_m",
@@ -20,12 +20,7 @@ ISSUE_KEYS = {"reached", "outcome", "flight_time_s", "replans", "path_error_rms_
               "latency_ms_p99", "log", "plot"}
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
+@pytest.mark.realtime
 def test_fly_fast_then_replay_reproduce_one_summary(tmp_path: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "flight"

@@ -167,6 +167,7 @@ def _image_placements_mm(data: bytes) -> list[tuple[float, float]]:
     return sizes
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     ("page", "tile_mm", "grid", "pages", "size_pt"),
     [

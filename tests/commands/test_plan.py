@@ -13,7 +13,7 @@ import pytest
 
 from groundstation.cli import main
 from groundstation.plots.room import KNOWN_RGB, SAFETY_RGB, SENSED_RGB
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
 
 KEYS = {"outcome", "reached", "path_length_m", "replans", "min_clearance_m", "compute_ms",
         "steps", "path"}
@@ -99,6 +99,7 @@ def test_unsensed_unknown_obstacles_stay_black(tmp_path: Path,
     assert _has_colour(image, "#000000", 5000)
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     ("args", "expected"),
     [

@@ -36,6 +36,7 @@ def test_table_names_every_axis(capsys: pytest.CaptureFixture[str]) -> None:
     assert float(rows["yaw"][0]) == pytest.approx(62.4, abs=0.1)  # its phase margin
 
 
+@pytest.mark.realtime
 def test_png_is_drawn(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     png = tmp_path / "tune.png"
     assert main(["tune", "--png", str(png)]) == 0
@@ -70,6 +71,7 @@ def test_bad_config_is_one_line_naming_the_key(
     assert "missing.toml: cannot read" in capsys.readouterr().err
 
 
+@pytest.mark.realtime
 def test_unwritable_png_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     target = tmp_path / "no-such-dir" / "tune.png"
     assert main(["tune", "--png", str(target)]) == 2

@@ -18,7 +18,8 @@ from groundstation.bus.zenoh_bus import ZenohBus
 from groundstation.commands import watch
 from groundstation.errors import InputError
 from tests.bus.test_schema import report
-from tests.bus.zenoh_fixtures import bus_params, free_tcp_port
+from tests.bus.zenoh_fixtures import bus_params
+from tests.support.ports import free_tcp_port
 
 
 def watch_args(*argv: str) -> argparse.Namespace:
@@ -77,6 +78,7 @@ async def test_the_status_lines_name_vehicle_phase_and_pose(
     assert "x   1.00 y   2.00 z  1.20 m" in lines[-1] and "bat 81 %" in lines[-1]
 
 
+@pytest.mark.realtime  # waits out real timeouts
 def test_nothing_to_connect_to_is_a_clear_error() -> None:
     port = free_tcp_port()
     start = time.monotonic()

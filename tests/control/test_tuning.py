@@ -68,6 +68,7 @@ def test_a_first_order_pade_is_caught_by_the_sweep() -> None:
     assert abs(crude.gain_margin / exact.gain_margin - 1.0) > 0.02
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("axis", AXES)
 def test_the_sampled_loop_as_built_has_the_reported_margins(
     figures: dict[Axis, LoopFigures], axis: Axis

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from groundstation.flight.navigator import Navigator, touched_unknown
 from groundstation.flight.obstacle_map import Box, ObstacleMapParams
-from groundstation.planning import PlannerParams
+from groundstation.planning.params import PlannerParams
 from groundstation.scenario import load_scenario
 from groundstation.types import RangeReading
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
 
 
 def navigator() -> Navigator:

@@ -1,7 +1,15 @@
 """The far ends of the contract suite: one driver per `DroneLink` adapter.
 
 A driver owns the link under test and the vehicle behind it, and speaks in the project's
-values: what the vehicle should report, how it should answer, what it received.
+values: what the vehicle received and, for a scripted vehicle, what it should report and how
+it should answer. Where an adapter genuinely differs, its driver says so in its
+`capabilities` (tests/link/vehicle_report.py) and the suite reads them:
+- `loopback`: the in-memory pair, a scripted autopilot on its vehicle end;
+- `mavlink`: `MavlinkUdpLink` against a pymavlink peer over real UDP;
+- `ardrone`: `ArdroneUdpLink` against a scripted AR.Drone over real UDP/TCP;
+- `emulator`: the default link of `groundstation fly` (the in-process emulator on its own
+  ports, `MavlinkUdpLink` to it): a physical drone, so it reports what it does, not what it
+  is told.
 """
 
 from __future__ import annotations
@@ -9,60 +17,60 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
-import socket
+import typing
 from collections.abc import AsyncIterator
-from dataclasses import dataclass, replace
-from typing import Literal, Protocol
+from dataclasses import replace
+from typing import Protocol
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.link.loopback import LinkRequest, LoopbackParams, LoopbackVehicle, loopback_pair
-from groundstation.link.mavlink.adapter import MavlinkEndpoint, MavlinkParams, MavlinkUdpLink
+from groundstation.link.mavlink.adapter import MavlinkUdpLink
+from groundstation.link.mavlink.params import MavlinkEndpoint, MavlinkParams
 from groundstation.ports import DroneLink
+from groundstation.scenario import load_scenario
 from groundstation.types import CameraFrame, Command, FlightState, RangeReading, Telemetry
+from sim_bridge.config import sim_config_from_scenario
+from sim_bridge.inprocess_link import RealtimeEmulator
+from tests.link.ardrone.peer import ArdroneDriver, ardrone_driver
 from tests.link.mavlink.peer import MavlinkPeer, manual_control_as_body, ned_velocity
 from tests.link.mjpeg_server import MjpegServer, jpeg
+from tests.link.vehicle_report import (
+    CONNECT_TIMEOUT_S,
+    LINK_LOSS_S,
+    Answer,
+    Capabilities,
+    Report,
+    Request,
+)
+from tests.support.paths import CONFIGS
+from tests.support.ports import free_udp_port
 
-Answer = Literal["accept", "deny", "silent"]
-Request = Literal["takeoff", "land", "emergency"]
-ADAPTERS = ("loopback", "mavlink")
-
-CONNECT_TIMEOUT_S = 1.5
-LINK_LOSS_S = 0.8
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@dataclass(frozen=True)
-class Report:
-    """What the vehicle reports, in the project's frames."""
-
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    yaw_rad: float = 0.0
-    altitude_m: float = 0.0
-    forward_mps: float = 0.0
-    left_mps: float = 0.0
-    up_mps: float = 0.0
-    battery_pct: int = 80
-    armed: bool = False
-    flight_state: FlightState = FlightState.LANDED
+EMULATOR_SCENARIO = CONFIGS / "fig14_room.toml"
 
 
 class Driver(Protocol):
-    link: DroneLink
+    """What the suite needs of every driver, and the flags where the adapters differ."""
+
+    capabilities: Capabilities  # `scripted`: the driver is a `ScriptedDriver`
+
+    @property
+    def link(self) -> DroneLink: ...
+
+    def received_commands(self) -> list[tuple[float, float, float, float]]: ...
+
+
+class ScriptedDriver(Driver, Protocol):
+    """A vehicle that does what the test says."""
+
     report: Report
 
     def set_report(self, report: Report) -> None: ...
     def set_answer(self, request: Request, answer: Answer) -> None: ...
     def silence(self, silent: bool) -> None: ...
-    def received_commands(self) -> list[tuple[float, float, float, float]]: ...
     def push_frame(self, image: NDArray[np.uint8]) -> None: ...
     def push_sweep(self, hits: list[tuple[float, float]], max_range_m: float) -> None: ...
 
@@ -72,6 +80,8 @@ class Driver(Protocol):
 
 class LoopbackDriver:
     """Plays a simple autopilot on the vehicle end of a loopback pair."""
+
+    capabilities = Capabilities()
 
     def __init__(self, vehicle: LoopbackVehicle, link: DroneLink) -> None:
         self.vehicle = vehicle
@@ -178,10 +188,14 @@ TEST_MAVLINK_PARAMS = MavlinkParams(
     heartbeat_period_s=0.2, link_loss_s=LINK_LOSS_S, connect_timeout_s=CONNECT_TIMEOUT_S,
     command_ack_timeout_s=0.25, command_attempts=3, command_in_progress_s=2.0,
     video_request_period_s=0.2)
+# The emulator's vehicle beats once a second: the link-loss time stays the adapter's own.
+EMULATOR_MAVLINK_PARAMS = MavlinkParams(connect_timeout_s=5.0)
 
 
 class MavlinkDriver:
     """Drives a `MavlinkPeer` (pymavlink frames over UDP) from project values."""
+
+    capabilities = Capabilities()
 
     def __init__(self, peer: MavlinkPeer, link: DroneLink, camera: MjpegServer) -> None:
         self.peer = peer
@@ -237,11 +251,71 @@ async def mavlink_driver(*, connect: bool = True, silent: bool = False,
             yield driver
 
 
+# ---- the in-process emulator ---------------------------------------------------------
+
+
+class EmulatorDriver:
+    """The emulator of `groundstation fly` (no link given) behind the MAVLink adapter, as
+    fly.py builds it; what the drone received is each command its firmware handed to the
+    sticks."""
+
+    # A physical drone: a climb to the mission altitude, and the way down, take a while.
+    capabilities = Capabilities(scripted=False, flight_change_s=15.0)
+
+    def __init__(self, emulator: RealtimeEmulator, link: DroneLink) -> None:
+        self.emulator = emulator
+        self.link = link
+        self._commands: list[tuple[float, float, float, float]] = []
+        sim = emulator.sim
+        hand_over = sim.set_stick
+
+        def record(command: Command) -> bool:
+            self._commands.append(as_tuple(command))
+            return hand_over(command)
+
+        sim.set_stick = record  # type: ignore[method-assign]
+
+    def received_commands(self) -> list[tuple[float, float, float, float]]:
+        return list(self._commands)
+
+
+@contextlib.asynccontextmanager
+async def emulator_driver(*, connect: bool = True) -> AsyncIterator[EmulatorDriver]:
+    scenario = load_scenario(EMULATOR_SCENARIO)
+    async with RealtimeEmulator(scenario, sim_config_from_scenario(scenario)) as emulator:
+        link = MavlinkUdpLink.from_uri(emulator.uri, EMULATOR_MAVLINK_PARAMS)
+        driver = EmulatorDriver(emulator, link)
+        if connect:
+            async with link:
+                yield driver
+        else:
+            yield driver
+
+
+CAPABILITIES = {"loopback": LoopbackDriver.capabilities, "mavlink": MavlinkDriver.capabilities,
+                "ardrone": ArdroneDriver.capabilities, "emulator": EmulatorDriver.capabilities}
+ADAPTERS = tuple(CAPABILITIES)
+
+
+def open_scripted(adapter: str, *, connect: bool = True, silent: bool = False,
+                  ) -> contextlib.AbstractAsyncContextManager[ScriptedDriver]:
+    """`open_driver` for a test that scripts the vehicle; skipped where it is not scripted."""
+    if not CAPABILITIES[adapter].scripted:
+        pytest.skip(f"{adapter}: the vehicle is not scripted (it reports what it does)")
+    return typing.cast(contextlib.AbstractAsyncContextManager[ScriptedDriver],
+                       open_driver(adapter, connect=connect, silent=silent))
+
+
 def open_driver(adapter: str, *, connect: bool = True, silent: bool = False,
                 ) -> contextlib.AbstractAsyncContextManager[Driver]:
     if adapter == "loopback":
         return loopback_driver(connect=connect, silent=silent)
-    return mavlink_driver(connect=connect, silent=silent)
+    if adapter == "mavlink":
+        return mavlink_driver(connect=connect, silent=silent)
+    if adapter == "ardrone":
+        return ardrone_driver(connect=connect, silent=silent)
+    assert not silent, "the emulator cannot be told to fall silent (it is not scripted)"
+    return emulator_driver(connect=connect)
 
 
 def as_tuple(cmd: Command) -> tuple[float, float, float, float]:

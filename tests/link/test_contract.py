@@ -1,25 +1,30 @@
-"""The `DroneLink` contract, run against every adapter (loopback, MAVLink over real UDP)."""
+"""The `DroneLink` contract, run against every adapter (tests/link/drivers.py: the loopback
+pair, MAVLink over real UDP, the AR.Drone over real UDP/TCP, the in-process emulator).
+
+Where an adapter differs by design, its driver's `capabilities` say how, and the test
+reads them: a vehicle that holds the latest command is sampled (`sees_each_command`), a grey
+camera is compared in grey (`grey_frames`), a refusal reads as the adapter words it
+(`refusal_says`). A test that scripts the vehicle (its report, answers, silence, frames,
+sweeps) opens it with `open_scripted`, and is skipped where the vehicle is not scripted.
+"""
 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import time
 from collections.abc import AsyncIterator
 
+import cv2
 import numpy as np
 import pytest
 
 from groundstation.errors import CommandDeniedError, LinkTimeoutError
 from groundstation.types import Command, FlightState, Telemetry
-from tests.link.drivers import (
-    ADAPTERS,
-    CONNECT_TIMEOUT_S,
-    LINK_LOSS_S,
-    Report,
-    open_driver,
-)
+from tests.link.drivers import ADAPTERS, open_driver, open_scripted
 from tests.link.mjpeg_server import sample_image
+from tests.link.vehicle_report import CONNECT_TIMEOUT_S, LINK_LOSS_S, Report
 
 pytestmark = pytest.mark.parametrize("adapter", ADAPTERS)
 
@@ -39,13 +44,18 @@ async def eventually(condition: object, timeout_s: float = 2.0) -> None:
             await asyncio.sleep(0.01)
 
 
+def distinct(commands: list[tuple[float, float, float, float]]) -> list[tuple[float, ...]]:
+    """Commands as the vehicle saw them change (a held command is seen many times)."""
+    return [key for key, _ in itertools.groupby(tuple(round(v, 6) for v in c) for c in commands)]
+
+
 REPORT = Report(roll_rad=0.1, pitch_rad=-0.05, yaw_rad=0.7, altitude_m=1.2, forward_mps=0.3,
                 left_mps=-0.2, up_mps=0.1, battery_pct=77, armed=True,
                 flight_state=FlightState.FLYING)
 
 
 async def test_telemetry_arrives_in_the_project_frames(adapter: str) -> None:
-    async with open_driver(adapter) as driver:
+    async with open_scripted(adapter) as driver:
         driver.set_report(REPORT)
         sample = await first(driver.link.telemetry(), lambda t: t.battery_pct == 77
                              and t.flight_state is FlightState.FLYING and t.armed
@@ -61,7 +71,7 @@ async def test_telemetry_arrives_in_the_project_frames(adapter: str) -> None:
 
 async def test_a_slow_reader_gets_the_latest_sample_and_the_skips_are_counted(
         adapter: str) -> None:
-    async with open_driver(adapter) as driver:
+    async with open_scripted(adapter) as driver:
         stream = driver.link.telemetry()
         await first(stream, lambda t: True)
         driver.set_report(Report(battery_pct=42))
@@ -74,40 +84,54 @@ async def test_a_slow_reader_gets_the_latest_sample_and_the_skips_are_counted(
 async def test_commands_reach_the_vehicle_with_their_signs(adapter: str) -> None:
     async with open_driver(adapter) as driver:
         driver.link.send_command(Command(forward=0.5, left=0.25, up=-0.4, yaw_ccw=0.1))
-        await eventually(lambda: driver.received_commands())
-        assert driver.received_commands()[-1] == pytest.approx((0.5, 0.25, -0.4, 0.1))
+        sent = (0.5, 0.25, -0.4, 0.1)
+        await eventually(lambda: any(c == pytest.approx(sent) for c in driver.received_commands()))
+        await asyncio.sleep(0.1)  # a held command goes on being seen
+        assert driver.received_commands()[-1] == pytest.approx(sent)
 
 
-async def test_a_non_finite_command_is_sent_as_zero_and_counted(adapter: str) -> None:
+async def test_a_non_finite_command_is_sent_as_hover_and_counted(adapter: str) -> None:
     async with open_driver(adapter) as driver:
+        if not driver.capabilities.sees_each_command:
+            await eventually(lambda: bool(driver.received_commands()))
+        before = len(driver.received_commands())
         driver.link.send_command(Command(forward=math.nan, left=0.3))
         driver.link.send_command(Command(up=math.inf))
         driver.link.send_command(Command(forward=3.0, yaw_ccw=-2.0))
-        await eventually(lambda: len(driver.received_commands()) == 3)
-        assert driver.received_commands() == [(0, 0, 0, 0), (0, 0, 0, 0), (1.0, 0, 0, -1.0)]
+        if driver.capabilities.sees_each_command:
+            await eventually(lambda: len(driver.received_commands()) == 3)
+            assert driver.received_commands() == [(0, 0, 0, 0), (0, 0, 0, 0), (1.0, 0, 0, -1.0)]
+        else:
+            await eventually(lambda: len(driver.received_commands()) > before + 3)
+            seen = distinct(driver.received_commands()[before:])
+            assert seen[-1] == (1.0, 0.0, 0.0, -1.0)
+            assert set(seen[:-1]) == {(0.0, 0.0, 0.0, 0.0)}
         assert driver.link.counters["tx_nan_zeroed"] == 2
         assert driver.link.counters["tx_clamped"] == 1
 
 
+@pytest.mark.realtime
 async def test_takeoff_returns_once_flying_and_land_once_landed(adapter: str) -> None:
     async with open_driver(adapter) as driver:
-        await driver.link.takeoff(timeout=3.0)
+        await driver.link.takeoff(timeout=driver.capabilities.flight_change_s)
         sample = await first(driver.link.telemetry(), lambda t: True)
         assert sample.flight_state is FlightState.FLYING
-        await driver.link.land(timeout=3.0)
+        await driver.link.land(timeout=driver.capabilities.flight_change_s)
         sample = await first(driver.link.telemetry(), lambda t: True)
         assert sample.flight_state is FlightState.LANDED
 
 
 async def test_a_refused_takeoff_raises_command_denied(adapter: str) -> None:
-    async with open_driver(adapter) as driver:
+    async with open_scripted(adapter) as driver:
         driver.set_answer("takeoff", "deny")
-        with pytest.raises(CommandDeniedError, match="refused by the vehicle"):
+        await asyncio.sleep(0.1)  # a refusal that is a state bit reaches the ground station
+        with pytest.raises(CommandDeniedError, match=driver.capabilities.refusal_says):
             await driver.link.takeoff(timeout=3.0)
 
 
+@pytest.mark.realtime  # waits out real timeouts
 async def test_an_unanswered_takeoff_times_out_within_its_timeout(adapter: str) -> None:
-    async with open_driver(adapter) as driver:
+    async with open_scripted(adapter) as driver:
         driver.set_answer("takeoff", "silent")
         start = time.monotonic()
         with pytest.raises(LinkTimeoutError):
@@ -118,10 +142,14 @@ async def test_an_unanswered_takeoff_times_out_within_its_timeout(adapter: str) 
 async def test_emergency_is_confirmed(adapter: str) -> None:
     async with open_driver(adapter) as driver:
         await driver.link.emergency(timeout=2.0)
+        if driver.capabilities.reports_emergency:
+            sample = await first(driver.link.telemetry(), lambda t: True)
+            assert sample.flight_state is FlightState.EMERGENCY
 
 
+@pytest.mark.realtime  # waits out real timeouts
 async def test_a_silent_vehicle_times_out_the_connect_without_hanging(adapter: str) -> None:
-    async with open_driver(adapter, connect=False, silent=True) as driver:
+    async with open_scripted(adapter, connect=False, silent=True) as driver:
         start = time.monotonic()
         with pytest.raises(LinkTimeoutError, match="within"):
             await driver.link.__aenter__()
@@ -129,7 +157,7 @@ async def test_a_silent_vehicle_times_out_the_connect_without_hanging(adapter: s
 
 
 async def test_link_loss_is_detected_and_recovery_seen(adapter: str) -> None:
-    async with open_driver(adapter) as driver:
+    async with open_scripted(adapter) as driver:
         assert driver.link.connected
         driver.silence(True)
         start = time.monotonic()
@@ -141,7 +169,7 @@ async def test_link_loss_is_detected_and_recovery_seen(adapter: str) -> None:
 
 
 async def test_camera_frames_arrive_decoded(adapter: str) -> None:
-    async with open_driver(adapter) as driver:
+    async with open_scripted(adapter) as driver:
         image = sample_image(seed=3)
         frames = driver.link.frames()
 
@@ -157,11 +185,15 @@ async def test_camera_frames_arrive_decoded(adapter: str) -> None:
                 await asyncio.sleep(0.05)
         decoded = got.result()
         assert decoded.shape == image.shape and decoded.dtype == np.uint8
-        assert np.abs(decoded.astype(int) - image.astype(int)).mean() < 3.0
+        if driver.capabilities.grey_frames:
+            grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            assert np.abs(decoded[:, :, 0].astype(int) - grey.astype(int)).mean() < 3.0
+        else:
+            assert np.abs(decoded.astype(int) - image.astype(int)).mean() < 3.0
 
 
 async def test_range_sweeps_arrive_body_relative(adapter: str) -> None:
-    async with open_driver(adapter) as driver:
+    async with open_scripted(adapter) as driver:
         ranges = driver.link.ranges()
         # 1.5 m dead ahead, 0.8 m at 45 degrees to the left, 2 m on the right.
         hits = [(0.0, 1.5), (math.radians(45), 0.8), (math.radians(-90), 2.0)]

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from groundstation.errors import InputError
-from groundstation.link.mjpeg import JpegPart, MjpegParams, MjpegReader, StampClock
+from groundstation.link.mjpeg import JpegPart, MjpegParams, MjpegReader
+from groundstation.link.stamp_clock import StampClock
 from tests.link.mjpeg_server import MjpegServer, jpeg, sample_image
 
 FAST = MjpegParams(connect_timeout_s=1.0, read_timeout_s=0.5, reconnect_delay_s=0.05)

@@ -11,10 +11,10 @@ import pytest
 
 from groundstation.link.mavlink.codec import WHITELIST, CodecCounters, MavlinkCodec
 from groundstation.types import Telemetry
-from tests.link.drivers import free_udp_port
 from tests.link.fuzz_inputs import fuzz_inputs, valid_frames
 from tests.link.mavlink.peer import MavlinkPeer
 from tests.link.mavlink.test_adapter import listen_link
+from tests.support.ports import free_udp_port
 
 SEED = 20_160_601
 CODEC_INPUTS = 20_000

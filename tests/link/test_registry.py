@@ -6,7 +6,8 @@ import pytest
 
 from groundstation.errors import InputError
 from groundstation.link.loopback import loopback_pair
-from groundstation.link.mavlink.adapter import SCHEME, MavlinkUdpLink
+from groundstation.link.mavlink.adapter import MavlinkUdpLink
+from groundstation.link.mavlink.params import SCHEME
 from groundstation.link.registry import LinkRegistry
 from groundstation.ports import DroneLink
 

@@ -9,8 +9,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from groundstation.localization.camera import CameraModel
+from groundstation.localization.fix import Fix
 from groundstation.localization.imaging import Imperfections, degrade, random_imperfections
-from groundstation.localization.localizer import Fix
 from groundstation.localization.pattern import FloorPattern
 from groundstation.localization.render import FloorShading, render_camera_view
 from groundstation.localization.visibility import whole_tiles_in_view

@@ -12,8 +12,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from groundstation.localization.camera import CameraModel
+from groundstation.localization.fix import Fix
 from groundstation.localization.imaging import Imperfections, degrade
-from groundstation.localization.localizer import Fix, Localizer
+from groundstation.localization.localizer import Localizer
 from groundstation.localization.render import (
     FloorShading,
     FloorTexture,
@@ -47,6 +48,7 @@ def locate(frame: Frame, *, with_altitude: bool) -> Fix | None:
     )
 
 
+@pytest.mark.realtime
 def test_clean_frames_read_every_whole_tile_and_never_a_wrong_code() -> None:
     rng = np.random.default_rng(20240601)
     with_tile = 0
@@ -80,6 +82,7 @@ def test_clean_accuracy_at_nominal_altitude(with_altitude: bool) -> None:
     assert p95_deg < 0.5
 
 
+@pytest.mark.realtime
 def test_noisy_frames_never_give_a_wrong_code() -> None:
     rng = np.random.default_rng(99)
     expected = decoded = 0

@@ -8,11 +8,12 @@ import sys
 
 import cv2
 import numpy as np
+import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from groundstation.plots.room import PathLayer, draw_room, room_figure
 from groundstation.scenario import load_scenario
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
 
 
 def test_figure_has_the_asked_size_and_every_layer() -> None:
@@ -43,6 +44,7 @@ def test_draw_room_works_on_a_callers_axes() -> None:
     assert len(figure.axes[0].patches) == 2 * before
 
 
+@pytest.mark.realtime
 def test_plotting_never_loads_pyplot() -> None:
     code = ("import sys; from groundstation.plots.room import room_figure; "
             "from groundstation.scenario import load_scenario; "

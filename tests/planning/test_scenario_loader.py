@@ -10,8 +10,8 @@ import pytest
 from groundstation.errors import ConfigError
 from groundstation.planning.params import PlannerParams
 from groundstation.scenario import Obstacle, load_planner_defaults, load_scenario
-from tests.conftest import CONFIGS
 from tests.planning.shipped import SCENARIOS
+from tests.support.paths import CONFIGS
 
 GOOD = """\
 name = "probe"

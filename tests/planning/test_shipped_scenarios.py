@@ -16,9 +16,10 @@ import pytest
 
 from groundstation.planning.params import METHODS, Method
 from groundstation.planning.replanning import Navigation
+from groundstation.planning.scenario_navigation import navigate_scenario
 from groundstation.scenario import Scenario, load_scenario
-from tests.conftest import CONFIGS
 from tests.planning.shipped import PARTLY_UNKNOWN, SCENARIOS, SOLVABLE
+from tests.support.paths import CONFIGS
 
 
 @cache
@@ -28,7 +29,7 @@ def scenario(name: str) -> Scenario:
 
 @cache
 def run(name: str, method: Method) -> Navigation:
-    return scenario(name).navigate(method)
+    return navigate_scenario(scenario(name), method)
 
 
 @pytest.mark.parametrize("name", ["fig6_goal_near_obstacles", "fig7_collinear"])

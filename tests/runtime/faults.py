@@ -16,7 +16,7 @@ from types import TracebackType
 from typing import Self
 
 from groundstation.link.loopback import LoopbackLink
-from groundstation.localization.localizer import Fix
+from groundstation.localization.fix import Fix
 from groundstation.ports import Clock
 from groundstation.runtime.flight_loop import Localize, TickView
 from groundstation.types import CameraFrame, Command, RangeReading, Telemetry

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from groundstation.flight.mission import Mission
+from groundstation.flight.core import FlightCore
 from groundstation.ports import Bus, DroneLink
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, Localize, TickView, tile_localizer
@@ -22,7 +22,7 @@ from groundstation.runtime.records import truth_records
 from groundstation.runtime.setup import FlightSetup, load_setup
 from sim_bridge.config import sim_config_from_scenario
 from sim_bridge.inprocess_link import LockstepEmulator
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
 
 DEFAULT_SCENARIO = CONFIGS / "fig14_room.toml"
 WALL_LIMIT_S = 120.0
@@ -31,7 +31,7 @@ WALL_LIMIT_S = 120.0
 @dataclass
 class Flown:
     setup: FlightSetup
-    mission: Mission
+    mission: FlightCore
     runtime: FlightRuntime
     emulator: LockstepEmulator
     records: list[dict[str, Any]]

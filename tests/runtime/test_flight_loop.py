@@ -13,17 +13,18 @@ import pytest
 
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
-from groundstation.flight.params import MissionParams, RuntimeParams
-from groundstation.link.latest import EventLoopClock
+from groundstation.flight.params import MissionParams
 from groundstation.link.loopback import LoopbackVehicle, loopback_pair
-from groundstation.localization.localizer import Fix
+from groundstation.link.waiting import EventLoopClock
+from groundstation.localization.fix import Fix
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, TickView
+from groundstation.runtime.params import RuntimeParams
 from groundstation.scenario import load_scenario
 from groundstation.types import HOVER, CameraFrame, FlightState, Telemetry
 from sim_bridge.inprocess_link import LockstepEmulator
-from tests.conftest import CONFIGS
 from tests.runtime.lockstep import fly_lockstep
+from tests.support.paths import CONFIGS
 
 
 async def ground_vehicle(vehicle: LoopbackVehicle, clock: EventLoopClock) -> None:

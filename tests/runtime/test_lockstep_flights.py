@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from groundstation.runtime.summary import summarize
-from tests.conftest import CONFIGS
 from tests.runtime.lockstep import DEFAULT_SCENARIO, fly_lockstep
+from tests.support.paths import CONFIGS
 
 
 async def test_the_default_room_is_flown_around_the_unknown_obstacle(tmp_path: Path) -> None:
@@ -37,6 +37,7 @@ async def test_the_default_room_is_flown_around_the_unknown_obstacle(tmp_path: P
     assert phases[-3:] == ["hover", "landing", "landed"]
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("name", ["fig6_goal_near_obstacles", "fig7_collinear", "u_trap"])
 async def test_the_paper_rooms_are_reached_with_the_global_layer(tmp_path: Path,
                                                                  name: str) -> None:
@@ -60,6 +61,7 @@ def _noisy(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.realtime
 async def test_one_seed_flies_one_trajectory(tmp_path: Path) -> None:
     scenario = _noisy(tmp_path)
     first = await fly_lockstep(tmp_path, scenario, seed=5)

@@ -12,7 +12,7 @@ import pytest
 from groundstation.scenario import load_scenario
 from sim_bridge.config import sim_config_from_scenario
 from sim_bridge.inprocess_link import LockstepEmulator
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
 
 
 def emulator() -> LockstepEmulator:

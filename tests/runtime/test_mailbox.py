@@ -6,7 +6,7 @@ import asyncio
 
 import pytest
 
-from groundstation.runtime.mailbox import Mailbox
+from groundstation.mailbox import Mailbox
 
 
 def test_a_full_mailbox_drops_the_oldest_and_counts_it() -> None:

@@ -12,7 +12,6 @@ import json
 import math
 import os
 import queue
-import socket
 import subprocess
 import sys
 import threading
@@ -26,7 +25,8 @@ from pymavlink import mavutil
 
 from groundstation.cli import main
 from groundstation.runtime.flight_log import read_flight_log
-from tests.conftest import CONFIGS, REPO_ROOT
+from tests.support.paths import CONFIGS, REPO_ROOT
+from tests.support.ports import free_tcp_port, free_udp_port
 
 pytestmark = pytest.mark.realtime
 
@@ -34,16 +34,10 @@ PYTHON = sys.executable
 GOAL = (2.0, 2.5)
 
 
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_fly_in_process_in_real_time_over_udp(tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "rt"
-    zenoh = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     began = time.monotonic()
     assert main(["fly", "--json", "--out", str(out), "--zenoh-listen", zenoh]) == 0
     assert time.monotonic() - began > 20.0  # real time: the flight takes its time
@@ -119,8 +113,8 @@ class Process:
 
 
 def test_sim_bridge_fly_and_a_zenoh_observer_in_three_processes(tmp_path: Path) -> None:
-    vehicle, gcs = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
-    camera, zenoh_port = free_port(socket.SOCK_STREAM), free_port(socket.SOCK_STREAM)
+    vehicle, gcs = free_udp_port(), free_udp_port()
+    camera, zenoh_port = free_tcp_port(), free_tcp_port()
     zenoh = f"tcp/127.0.0.1:{zenoh_port}"
     config = tmp_path / "wait.toml"
     config.write_text("[runtime.mission]\narrival_hover_s = 5.0\n")  # time to send a goal

@@ -23,9 +23,9 @@ import pytest
 from groundstation.link.loopback import Impairment
 from groundstation.runtime.flight_loop import Localize, TickView
 from sim_bridge.inprocess_link import LockstepEmulator
-from tests.conftest import CONFIGS
 from tests.runtime.faults import Fault, SpoiledLink, spoiled_fixes
 from tests.runtime.lockstep import Flown, fly_lockstep
+from tests.support.paths import CONFIGS
 
 TICK_S = 1 / 15
 
@@ -47,6 +47,7 @@ def assert_never_nan(flown: Flown) -> None:
                                               for v in tick["command"])
 
 
+@pytest.mark.realtime
 async def test_hidden_tiles_hold_then_hover_then_resume(tmp_path: Path) -> None:
     fault = Fault(duration_s=1.5)
     flown = await fly_lockstep(
@@ -78,6 +79,7 @@ async def test_tiles_hidden_for_good_land_at_five_seconds(tmp_path: Path) -> Non
     assert (end["outcome"], end["phase"]) == ("failsafe_localization_lost", "landed")
 
 
+@pytest.mark.realtime
 async def test_nan_fixes_are_dropped_and_counted(tmp_path: Path) -> None:
     fault = Fault(duration_s=1.5)
 
@@ -94,6 +96,7 @@ async def test_nan_fixes_are_dropped_and_counted(tmp_path: Path) -> None:
     assert flown.mission.outcome == "reached"
 
 
+@pytest.mark.realtime
 async def test_nan_telemetry_is_dropped_and_counted(tmp_path: Path) -> None:
     fault = Fault(duration_s=1.5)
     link: list[SpoiledLink] = []

@@ -12,8 +12,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from groundstation.scenario import load_scenario
 from sim_bridge.clock import LockstepClock
 from sim_bridge.config import sim_config_from_scenario
-from sim_bridge.drone import Phase, SimDrone
-from sim_bridge.mavlink_vehicle import MavlinkVehicle, VideoStream
+from sim_bridge.drone import SimDrone, VehiclePhase
+from sim_bridge.mavlink.firmware import MavlinkVehicle
+from sim_bridge.protocols import VideoStream
 from sim_bridge.runner import Runner
 
 
@@ -24,7 +25,7 @@ def make_drone(path: Path, *, seed: int | None = None, camera: bool = False) -> 
 
 # Read state through functions: mypy would otherwise keep an attribute narrowed by one
 # assertion across the steps that change it.
-def phase(sim: SimDrone) -> Phase:
+def phase(sim: SimDrone) -> VehiclePhase:
     return sim.phase
 
 
@@ -42,13 +43,6 @@ def fly_to_hover(sim: SimDrone, until_s: float = 5.0) -> None:
     assert sim.takeoff().verdict.value == "accepted"
     sim.step_to(until_s)
     assert sim.phase.value == "flying", sim.events
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    """A port that was free on 127.0.0.1 a moment ago."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class InProcessGcs:

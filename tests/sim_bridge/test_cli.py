@@ -14,9 +14,9 @@ from typing import Any
 import pytest
 
 from sim_bridge.truth_publisher import open_session
-from tests.conftest import REPO_ROOT
 from tests.sim_bridge.conftest import ScenarioWriter
-from tests.sim_bridge.helpers import free_port
+from tests.support.paths import REPO_ROOT
+from tests.support.ports import free_tcp_port
 
 
 def _run(*args: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess[str]:
@@ -84,6 +84,7 @@ def test_bad_options(write_scenario: ScenarioWriter, args: tuple[str, ...], frag
     _assert_one_line_error(_run("--scenario", str(write_scenario()), *args), fragment)
 
 
+@pytest.mark.realtime  # a separate emulator process
 def test_lockstep_run_prints_the_score(write_scenario: ScenarioWriter) -> None:
     result = _run(
         "--scenario",
@@ -107,10 +108,11 @@ def test_lockstep_run_prints_the_score(write_scenario: ScenarioWriter) -> None:
     assert "camera" not in score
 
 
+@pytest.mark.realtime  # a separate emulator process
 def test_sigterm_ends_with_the_score_and_zenoh_carries_the_truth(
     write_scenario: ScenarioWriter,
 ) -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     proc = subprocess.Popen(
         [
             sys.executable,

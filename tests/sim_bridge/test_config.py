@@ -14,9 +14,9 @@ from groundstation.config import build
 from groundstation.errors import ConfigError
 from groundstation.scenario import load_scenario
 from sim_bridge.config import SimConfig, sim_config_from_scenario
-from sim_bridge.drone import Phase, SimDrone, Verdict
-from tests.conftest import CONFIGS, REPO_ROOT
+from sim_bridge.drone import CommandVerdict, SimDrone, VehiclePhase
 from tests.sim_bridge.conftest import ScenarioWriter
+from tests.support.paths import CONFIGS, REPO_ROOT
 
 DOC = REPO_ROOT / "docs" / "sim_bridge.md"
 
@@ -97,7 +97,8 @@ def test_bad_values_name_file_table_and_key(
 def test_every_shipped_scenario_builds_a_drone(path: Path) -> None:
     scenario = load_scenario(path)
     sim = SimDrone(scenario, sim_config_from_scenario(scenario), camera=False)
-    assert sim.arm().verdict is Verdict.ACCEPTED and sim.takeoff().verdict is Verdict.ACCEPTED
+    assert sim.arm().verdict is CommandVerdict.ACCEPTED
+    assert sim.takeoff().verdict is CommandVerdict.ACCEPTED
     sim.step_to(5.0)
-    assert sim.phase is Phase.FLYING
+    assert sim.phase is VehiclePhase.FLYING
     assert sim.truth.clearance_m > 0  # the start is clear of every obstacle and wall

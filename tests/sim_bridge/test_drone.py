@@ -8,7 +8,7 @@ import math
 import pytest
 
 from groundstation.types import Command
-from sim_bridge.drone import Phase, SimDrone, Verdict
+from sim_bridge.drone import CommandVerdict, SimDrone, VehiclePhase
 from tests.sim_bridge.conftest import ScenarioWriter
 from tests.sim_bridge.helpers import armed, colliding, fly_to_hover, make_drone, phase
 
@@ -23,32 +23,32 @@ def _hold(sim: SimDrone, command: Command, seconds: float, every_s: float = 0.05
 
 def test_takeoff_needs_arming_then_climbs_without_overshoot(write_scenario: ScenarioWriter) -> None:
     sim = make_drone(write_scenario())
-    assert sim.takeoff().verdict is Verdict.TEMPORARILY_REJECTED
-    assert sim.arm().verdict is Verdict.ACCEPTED
-    assert sim.takeoff(height_m=9.0).verdict is Verdict.DENIED
-    assert sim.takeoff().verdict is Verdict.ACCEPTED
-    assert sim.takeoff().verdict is Verdict.ACCEPTED  # a retry while taking off
+    assert sim.takeoff().verdict is CommandVerdict.TEMPORARILY_REJECTED
+    assert sim.arm().verdict is CommandVerdict.ACCEPTED
+    assert sim.takeoff(height_m=9.0).verdict is CommandVerdict.DENIED
+    assert sim.takeoff().verdict is CommandVerdict.ACCEPTED
+    assert sim.takeoff().verdict is CommandVerdict.ACCEPTED  # a retry while taking off
     peak = 0.0
-    while phase(sim) is Phase.TAKING_OFF and sim.time_s < 10:
+    while phase(sim) is VehiclePhase.TAKING_OFF and sim.time_s < 10:
         sim.step_to(sim.time_s + 0.05)
         peak = max(peak, sim.pose.z_m)
-    assert phase(sim) is Phase.FLYING
+    assert phase(sim) is VehiclePhase.FLYING
     assert sim.pose.z_m == pytest.approx(1.2, abs=0.01)
     assert peak <= 1.2 + 0.005
     assert sim.time_s < 4.0
-    assert sim.takeoff().verdict is Verdict.TEMPORARILY_REJECTED  # already flying
-    assert sim.disarm().verdict is Verdict.TEMPORARILY_REJECTED  # not in the air
+    assert sim.takeoff().verdict is CommandVerdict.TEMPORARILY_REJECTED  # already flying
+    assert sim.disarm().verdict is CommandVerdict.TEMPORARILY_REJECTED  # not in the air
 
 
 def test_landing_descends_disarms_and_ends_the_mission(write_scenario: ScenarioWriter) -> None:
     sim = make_drone(write_scenario())
     fly_to_hover(sim)
-    assert sim.land().verdict is Verdict.ACCEPTED
+    assert sim.land().verdict is CommandVerdict.ACCEPTED
     z0, t0 = sim.pose.z_m, sim.time_s
     sim.step_to(t0 + 1.0)
     assert (z0 - sim.pose.z_m) == pytest.approx(0.35 * (1.0 - 0.1 - 0.23), abs=0.02)
     sim.step_to(t0 + 5.0)
-    assert phase(sim) is Phase.LANDED and not armed(sim)
+    assert phase(sim) is VehiclePhase.LANDED and not armed(sim)
     assert not sim.mission_complete or sim.time_s - t0 > 2.0
     sim.step_to(sim.time_s + 2.0)
     assert sim.mission_complete
@@ -76,7 +76,7 @@ def test_crash_on_collision_drops_the_drone(write_scenario: ScenarioWriter) -> N
     sim = make_drone(write_scenario("[sim]\ncrash_on_collision = true\n"))
     fly_to_hover(sim)
     _hold(sim, Command(forward=0.1), 3.0)
-    assert sim.crashed and phase(sim) is Phase.LANDED and not armed(sim)
+    assert sim.crashed and phase(sim) is VehiclePhase.LANDED and not armed(sim)
     assert sim.pose.z_m == 0.0
 
 
@@ -107,25 +107,25 @@ def test_stick_silence_hovers_within_one_second(write_scenario: ScenarioWriter) 
     v_at_loss = sim.state.v_forward_mps
     sim.step_to(last + 1.01 + 0.1 + 1.05)  # dead time, then one time constant
     assert sim.state.v_forward_mps == pytest.approx(v_at_loss / math.e, rel=0.05)
-    assert phase(sim) is Phase.FLYING  # hovering, not landing
+    assert phase(sim) is VehiclePhase.FLYING  # hovering, not landing
 
 
 def test_heartbeat_silence_lands_at_five_seconds(write_scenario: ScenarioWriter) -> None:
     sim = make_drone(write_scenario())
     fly_to_hover(sim)
     sim.step_to(20.0)  # no heartbeat ever seen: the failsafe is not armed yet (as ArduPilot)
-    assert phase(sim) is Phase.FLYING
+    assert phase(sim) is VehiclePhase.FLYING
     for _ in range(5):
         sim.note_gcs_heartbeat()
         sim.step_to(sim.time_s + 1.0)
     last = sim.time_s - 1.0
     sim.step_to(last + 4.99)
-    assert phase(sim) is Phase.FLYING
+    assert phase(sim) is VehiclePhase.FLYING
     sim.step_to(last + 5.02)
-    assert phase(sim) is Phase.LANDING and sim.failsafes["gcs_lost"] == 1
+    assert phase(sim) is VehiclePhase.LANDING and sim.failsafes["gcs_lost"] == 1
     sim.note_gcs_heartbeat()  # the link coming back does not cancel the landing
     sim.step_to(sim.time_s + 6.0)
-    assert phase(sim) is Phase.LANDED and not armed(sim)
+    assert phase(sim) is VehiclePhase.LANDED and not armed(sim)
 
 
 def test_failsafes_can_be_switched_off(write_scenario: ScenarioWriter) -> None:
@@ -136,7 +136,7 @@ def test_failsafes_can_be_switched_off(write_scenario: ScenarioWriter) -> None:
     sim.note_gcs_heartbeat()
     sim.set_stick(Command(yaw_ccw=0.1))
     sim.step_to(sim.time_s + 8.0)
-    assert phase(sim) is Phase.FLYING and not sim.watchdog.stick_lost
+    assert phase(sim) is VehiclePhase.FLYING and not sim.watchdog.stick_lost
     assert sim.state.yaw_rate_radps == pytest.approx(0.294, rel=0.01)
 
 
@@ -144,10 +144,10 @@ def test_low_battery_lands_and_refuses_to_arm(write_scenario: ScenarioWriter) ->
     sim = make_drone(write_scenario("[sim.battery]\nstart_pct = 10.6\ndrain_pct_per_min = 6.0\n"))
     fly_to_hover(sim)
     sim.step_to(sim.time_s + 2.0)
-    assert phase(sim) is Phase.LANDING and sim.failsafes["battery_low"] == 1
+    assert phase(sim) is VehiclePhase.LANDING and sim.failsafes["battery_low"] == 1
     sim.step_to(sim.time_s + 5.0)
-    assert phase(sim) is Phase.LANDED
-    assert sim.arm().verdict is Verdict.DENIED
+    assert phase(sim) is VehiclePhase.LANDED
+    assert sim.arm().verdict is CommandVerdict.DENIED
 
 
 def test_bad_sticks_are_rejected_and_counted(write_scenario: ScenarioWriter) -> None:

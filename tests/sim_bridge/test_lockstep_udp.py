@@ -10,7 +10,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from sim_bridge.clock import LockstepClock
-from sim_bridge.mavlink_vehicle import open_udp
+from sim_bridge.mavlink.endpoint import open_mavlink
 from sim_bridge.runner import Runner
 from tests.sim_bridge.conftest import ScenarioWriter
 from tests.sim_bridge.helpers import make_drone
@@ -42,7 +42,7 @@ async def _session(path: Path) -> list[tuple[float, ...]]:
     runner.use_lockstep(clock)
     loop = asyncio.get_running_loop()
     transport, client = await loop.create_datagram_endpoint(_Client, local_addr=("127.0.0.1", 0))
-    endpoint = await open_udp(
+    endpoint = await open_mavlink(
         sim, bind=("127.0.0.1", 0), gcs=transport.get_extra_info("sockname"), now=runner.sync
     )
     runner.add(endpoint)
@@ -68,7 +68,7 @@ async def _session(path: Path) -> list[tuple[float, ...]]:
         for k in range(100):  # 10 s of sticks, each handled before time moves on
             send(mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0))
             send(mav.manual_control_encode(1, 150 if k > 40 else 0, 60, 0, -40, 0))
-            await _until(lambda k=k: endpoint.vehicle.counters.datagrams == 2 + 2 * (k + 1))
+            await _until(lambda k=k: endpoint.vehicle.counters.rx_datagrams == 2 + 2 * (k + 1))
             clock.advance(0.1)
         trajectory: list[tuple[float, ...]] = [
             (p.t_s, p.x_m, p.y_m, p.z_m, p.yaw_rad) for p in sim.trajectory()

@@ -1,19 +1,42 @@
-"""Malformed datagrams: each is counted under its problem and changes nothing."""
+"""Malformed datagrams: each is counted under its problem and changes nothing.
+
+The vehicle decodes with the ground station's codec, taking a datagram whole or not at all.
+"""
 
 from __future__ import annotations
 
 import random
+from dataclasses import dataclass
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from sim_bridge.mavlink_rx import REJECTIONS, decode_datagram
+from groundstation.link.mavlink.codec import CodecCounters, MavlinkCodec, RxFrame
+from sim_bridge.mavlink.firmware import HANDLED
 from tests.sim_bridge.conftest import ScenarioWriter
 from tests.sim_bridge.helpers import InProcessGcs, armed, make_drone
 
 GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+REJECTIONS = CodecCounters.REJECTIONS
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """The frames of one datagram, or the counter it was rejected under."""
+
+    messages: tuple[RxFrame, ...]
+    problem: str | None
+
+
+def decode_datagram(data: bytes) -> Decoded:
+    """One datagram through a codec set up as the vehicle's."""
+    codec = MavlinkCodec(whitelist=HANDLED, accept_signed=True, accounting="datagram")
+    frames = codec.decode_datagram(data)
+    counts = codec.counters.as_dict()
+    problem = next((name for name in REJECTIONS if counts[name]), None)
+    return Decoded(tuple(frames), problem)
 
 
 def _arm_frame() -> bytes:
@@ -35,7 +58,7 @@ def _unknown_msgid_frame() -> bytes:
 def test_a_good_frame_decodes() -> None:
     decoded = decode_datagram(_arm_frame())
     assert decoded.problem is None
-    assert [m.get_type() for m in decoded.messages] == ["COMMAND_LONG"]
+    assert [m.msg_type for m in decoded.messages] == ["COMMAND_LONG"]
 
 
 def test_each_malformation_has_its_counter() -> None:
@@ -49,10 +72,10 @@ def test_each_malformation_has_its_counter() -> None:
     shorter = bytearray(good)
     shorter[1] -= 3  # ... or less: the checksum then lands on payload bytes
     cases = {
-        b"": "rx_empty",
+        b"": "rx_truncated",
         b"hello, drone": "rx_bad_magic",
         bytes(bad_crc): "rx_bad_crc",
-        bytes(bad_flags): "rx_bad_flags",
+        bytes(bad_flags): "rx_bad_incompat",
         bytes(longer): "rx_truncated",
         bytes(shorter): "rx_bad_crc",
         good[:-1]: "rx_truncated",
@@ -101,16 +124,16 @@ def test_a_burst_of_garbage_is_counted_and_the_vehicle_carries_on(
         gcs.vehicle.receive_datagram(_mutations(rng, good), gcs.ADDRESS)
         gcs.vehicle.receive_datagram(b"\xfd" + rng.randbytes(rng.randrange(0, 40)), gcs.ADDRESS)
     counters = gcs.vehicle.counters
-    assert counters.datagrams == 6000
-    assert counters.accepted + counters.rejected_total == counters.datagrams
-    assert counters.rejected["rx_truncated"] > 0 and counters.rejected["rx_bad_crc"] > 0
+    assert counters.rx_datagrams == 6000
+    assert counters.accepted + counters.rejected() == counters.rx_datagrams
+    assert counters.rx_truncated > 0 and counters.rx_bad_crc > 0
     assert not armed(gcs.sim)  # no mutation armed the drone
     # The next valid frame is handled as if nothing had happened.
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
     assert armed(gcs.sim)
     gcs.advance(1.0)
     status = gcs.of_type("SYS_STATUS")[-1][1]
-    assert status.errors_comm == counters.rejected_total % 65536
+    assert status.errors_comm == counters.rejected() % 65536
 
 
 @pytest.mark.parametrize("axis", ["x", "y", "z", "r"])

@@ -7,8 +7,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from sim_bridge.drone import Phase
-from sim_bridge.mavlink_vehicle import VideoStream
+from sim_bridge.drone import VehiclePhase
+from sim_bridge.protocols import VideoStream
 from tests.sim_bridge.conftest import ScenarioWriter
 from tests.sim_bridge.helpers import InProcessGcs, make_drone
 
@@ -26,7 +26,7 @@ def _airborne(gcs: InProcessGcs) -> None:
         gcs.heartbeat()
         gcs.stick()
         gcs.advance(0.1)
-    assert gcs.sim.phase is Phase.FLYING
+    assert gcs.sim.phase is VehiclePhase.FLYING
 
 
 def test_default_streams_and_their_rates(write_scenario: ScenarioWriter) -> None:
@@ -110,7 +110,7 @@ def test_commands_and_their_results(write_scenario: ScenarioWriter) -> None:
     )
     assert not gcs.of_type("HEARTBEAT")[-1][1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     counters = gcs.vehicle.counters
-    assert counters.accepted == counters.datagrams  # every command was a good datagram
+    assert counters.accepted == counters.rx_datagrams  # every command was a good datagram
 
 
 def test_commands_for_another_system_are_not_executed(write_scenario: ScenarioWriter) -> None:
@@ -119,10 +119,10 @@ def test_commands_for_another_system_are_not_executed(write_scenario: ScenarioWr
     gcs.send(gcs.mav.manual_control_encode(7, 100, 0, 0, 0, 0))
     gcs.send(gcs.mav.manual_control_encode(1, 1001, 0, 0, 0, 0))
     assert not gcs.sim.armed and gcs.of_type("COMMAND_ACK") == []
-    assert gcs.vehicle.counters.rejected["rx_wrong_target"] == 2
-    assert gcs.vehicle.counters.rejected["rx_out_of_range"] == 1
+    assert gcs.vehicle.rx_wrong_target == 2
+    assert gcs.vehicle.counters.rx_out_of_range == 1
     gcs.send(gcs.mav.param_request_list_encode(1, 1))
-    assert gcs.vehicle.counters.rejected["rx_ignored"] == 1
+    assert gcs.vehicle.counters.rx_not_whitelisted == 1
 
 
 def test_stick_axes_and_attitude_map_to_ned(write_scenario: ScenarioWriter) -> None:
@@ -215,7 +215,7 @@ def test_stick_silence_over_the_wire_hovers_within_one_second(
     gcs.advance(2.0)
     later = [m.flow_comp_m_x for t, m in gcs.of_type("OPTICAL_FLOW") if t > lost.t_s + 2.0]
     assert later[0] < v0 * math.exp(-1.5 / 1.05)
-    assert gcs.sim.phase is Phase.FLYING
+    assert gcs.sim.phase is VehiclePhase.FLYING
 
 
 def test_heartbeat_silence_over_the_wire_lands_at_five_seconds(

@@ -13,9 +13,10 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from groundstation.link.mavlink.codec import CodecCounters
 from tests.sim_bridge.conftest import ScenarioWriter
-from tests.sim_bridge.helpers import free_port
 from tests.sim_bridge.test_wire_udp import finish, start_emulator
+from tests.support.ports import free_udp_port
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent))
 WANTED = ("HEARTBEAT", "ATTITUDE", "OPTICAL_FLOW")
@@ -39,7 +40,7 @@ def test_mavproxy_records_the_emulator_in_its_tlog(
     write_scenario: ScenarioWriter, tmp_path: Path
 ) -> None:
     assert MAVPROXY is not None, "MAVProxy is part of the test extra (pip install MAVProxy)"
-    gcs_port = free_port()
+    gcs_port = free_udp_port()
     emulator = start_emulator(
         write_scenario(),
         "--mavlink-port",
@@ -84,9 +85,9 @@ def test_mavproxy_records_the_emulator_in_its_tlog(
     assert "Detected vehicle 1:1" in mp_out
     # MAVProxy's own chatter reached the vehicle, was well formed and is all accounted for.
     link = score["link"]
-    assert link["datagrams"] > 0
+    assert link["rx_datagrams"] > 0
     assert (
-        link["accepted"] + sum(v for k, v in link.items() if k.startswith("rx_"))
-        == link["datagrams"]
+        link["accepted"] + sum(link[k] for k in CodecCounters.REJECTIONS)
+        == link["rx_datagrams"]
     )
     assert link["rx_bad_crc"] == link["rx_bad_magic"] == link["rx_truncated"] == 0

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import socket
 import time
 from typing import Any
 
@@ -13,7 +12,8 @@ from sim_bridge.clock import LockstepClock
 from sim_bridge.runner import Runner
 from sim_bridge.truth_publisher import TRUTH_SCHEMA, TruthPublisher, open_session
 from tests.sim_bridge.conftest import ScenarioWriter
-from tests.sim_bridge.helpers import free_port, make_drone
+from tests.sim_bridge.helpers import make_drone
+from tests.support.ports import free_tcp_port
 
 
 def _drain(subscriber: Any, wait_s: float) -> list[dict[str, Any]]:
@@ -33,7 +33,7 @@ def test_truth_and_score_reach_a_second_session(write_scenario: ScenarioWriter) 
     runner = Runner(sim)
     clock = LockstepClock()
     runner.use_lockstep(clock)
-    endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     emulator_session = open_session([endpoint], [])
     listener: zenoh.Session = open_session([], [endpoint])
     try:

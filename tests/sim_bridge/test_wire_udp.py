@@ -9,17 +9,19 @@ import subprocess
 import sys
 import time
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from tests.conftest import REPO_ROOT
+from groundstation.link.mavlink.codec import CodecCounters
 from tests.sim_bridge.conftest import ScenarioWriter
 from tests.sim_bridge.helpers import UdpGcs
+from tests.support.paths import REPO_ROOT
 
 STEP = 0.2
 FINAL_MPS = 7.27 * STEP
@@ -53,6 +55,11 @@ def finish(proc: subprocess.Popen[str], timeout_s: float = 15.0) -> tuple[list[s
     assert proc.returncode == 0, err
     lines = out.splitlines()
     return lines, json.loads(lines[-1])
+
+
+def landed_state_is(state: int) -> Callable[[Any], bool]:
+    """A `UdpGcs.pump` predicate: an EXTENDED_SYS_STATE reporting `state`."""
+    return lambda m: bool(m.get_type() == "EXTENDED_SYS_STATE" and m.landed_state == state)
 
 
 def _crossing_time_s(samples: list[tuple[float, float]], level: float) -> float:
@@ -96,13 +103,7 @@ def test_plain_client_arms_takes_off_and_measures_the_step_response(
         )
         assert armed is not None
         assert gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF) == mavlink.MAV_RESULT_ACCEPTED
-        in_air = gcs.pump(
-            8.0,
-            lambda m: (
-                m.get_type() == "EXTENDED_SYS_STATE"
-                and m.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
-            ),
-        )
+        in_air = gcs.pump(8.0, landed_state_is(mavlink.MAV_LANDED_STATE_IN_AIR))
         assert in_air is not None
 
         # Malformed datagrams are counted (SYS_STATUS errors_comm) and change nothing.
@@ -146,13 +147,7 @@ def test_plain_client_arms_takes_off_and_measures_the_step_response(
 
         # Land: it descends, disarms, and the mission ends by itself with the score.
         assert gcs.command(mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_ACCEPTED
-        landed = gcs.pump(
-            8.0,
-            lambda m: (
-                m.get_type() == "EXTENDED_SYS_STATE"
-                and m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
-            ),
-        )
+        landed = gcs.pump(8.0, landed_state_is(mavlink.MAV_LANDED_STATE_ON_GROUND))
         assert landed is not None
         t_landed = time.monotonic()
         gcs.pump(0.5)
@@ -165,6 +160,6 @@ def test_plain_client_arms_takes_off_and_measures_the_step_response(
     assert score["collisions"] == 0, score["events"]
     link = score["link"]
     assert link["rx_bad_magic"] == 1 and link["rx_truncated"] == 1
-    rejected = sum(v for k, v in link.items() if k.startswith("rx_"))
-    assert link["accepted"] + rejected == link["datagrams"]
+    rejected = sum(link[k] for k in CodecCounters.REJECTIONS)
+    assert link["accepted"] + rejected == link["rx_datagrams"]
     assert score["camera"]["frames_served"] >= 1

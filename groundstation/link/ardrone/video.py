@@ -34,7 +34,7 @@ import numpy as np
 from groundstation.link.ardrone.options import drone_clock_s
 from groundstation.link.ardrone.pave import PaveFrame, PaveSplitter
 from groundstation.link.h264 import H264Decoder
-from groundstation.link.mjpeg import StampClock
+from groundstation.link.stamp_clock import StampClock
 from groundstation.types import CameraFrame
 
 log = logging.getLogger(__name__)

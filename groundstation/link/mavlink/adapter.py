@@ -1,11 +1,8 @@
 """MAVLink over UDP: the `DroneLink` adapter for a MAVLink vehicle or `python -m sim_bridge`.
 
 It owns an asyncio datagram endpoint (pymavlink's blocking connection classes stay out) and
-uses `mavlink_codec` for every byte. What it does, with the defaults of `MavlinkParams`:
-- URIs: `mavlink+udp://HOST:PORT` listens on HOST:PORT and answers whoever talks (the usual
-  ground-station side: vehicles and SITL send to 14550); `mavlink+udp://HOST:PORT?mode=connect`
-  sends to HOST:PORT from an ephemeral port. Any `MavlinkParams` field may follow in the
-  query (`?mode=connect&gcs_sysid=250&video_uri=http://...`). See docs/link.md.
+uses `mavlink.codec` for every byte and `mavlink.telemetry` to assemble samples. What it
+does, with the defaults of `MavlinkParams` (`mavlink.params`, which also parses the URI):
 - a GCS heartbeat at 1 Hz (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, sysid 255) while open;
 - the vehicle is the first system whose heartbeat has autopilot != MAV_AUTOPILOT_INVALID;
   entering the context waits for it at most `connect_timeout_s`, then raises
@@ -27,169 +24,54 @@ import asyncio
 import contextlib
 import logging
 import math
-import socket
 import time
-import typing
 from collections import deque
-from collections.abc import AsyncIterator, Coroutine, Mapping
-from dataclasses import dataclass, field, fields
+from collections.abc import AsyncIterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Literal, Self
-from urllib.parse import parse_qsl, urlsplit
+from typing import Any, Self
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.config import build, require
-from groundstation.errors import (
-    CommandDeniedError,
-    ConfigError,
-    InputError,
-    LinkError,
-    LinkTimeoutError,
-)
-from groundstation.link.latest import (
-    DatagramCallbacks,
-    EventLoopClock,
-    Latest,
-    cancel_and_wait,
-    wait_for_flight_state,
-)
+from groundstation.errors import CommandDeniedError, InputError, LinkError, LinkTimeoutError
+from groundstation.link.counters import LinkCounters, overwritten_counters
+from groundstation.link.datagram import local_host_for, open_udp, resolve_ipv4
 from groundstation.link.mavlink.codec import (
     MavlinkCodec,
     RxFrame,
-    TelemetryAssembler,
-    ZMode,
     command_name,
     is_vehicle_heartbeat,
-    range_reading,
     result_name,
 )
-from groundstation.link.mjpeg import JpegPart, MjpegParams, MjpegReader, StampClock
+from groundstation.link.mavlink.params import SCHEME, MavlinkEndpoint, MavlinkParams, parse_uri
+from groundstation.link.mavlink.telemetry import TelemetryAssembler, range_reading
+from groundstation.link.mjpeg import JpegPart, MjpegReader
+from groundstation.link.stamp_clock import StampClock
+from groundstation.link.tasks import LinkTasks
 from groundstation.link.tlog import TlogWriter
+from groundstation.link.waiting import EventLoopClock, connect_or_close, wait_for_flight_state
+from groundstation.mailbox import Mailbox
 from groundstation.types import CameraFrame, Command, FlightState, RangeReading, Telemetry
 
 log = logging.getLogger(__name__)
 
-SCHEME = "mavlink+udp"
-DEFAULT_PORT = 14550
 FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
 STATUSTEXT_RECENT_S = 5.0  # a STATUSTEXT this recent explains a refusal
 
 Params7 = tuple[float, float, float, float, float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class MavlinkParams:
-    """MAVLink link settings; defaults from ../shared/spec/mavlink-notes.md."""
-
-    gcs_sysid: int = 255  # ArduPilot treats 255 as its GCS
-    gcs_compid: int = mavlink.MAV_COMP_ID_MISSIONPLANNER
-    heartbeat_period_s: float = 1.0
-    link_loss_s: float = 3.5  # QGroundControl's figure
-    connect_timeout_s: float = 10.0
-    command_ack_timeout_s: float = 1.0  # one try
-    command_attempts: int = 3
-    command_in_progress_s: float = 5.0  # after MAV_RESULT_IN_PROGRESS
-    telemetry_rate_hz: float = 30.0  # ATTITUDE, LOCAL_POSITION_NED, OPTICAL_FLOW
-    status_rate_hz: float = 2.0  # SYS_STATUS, EXTENDED_SYS_STATE
-    obstacle_rate_hz: float = 10.0  # OBSTACLE_DISTANCE
-    takeoff_altitude_m: float = 1.0
-    flying_altitude_m: float = 0.3  # "flying" without EXTENDED_SYS_STATE
-    z_mode: ZMode = "signed"  # MANUAL_CONTROL z, see mavlink_codec.ZMode
-    video_uri: str = ""  # overrides the camera's VIDEO_STREAM_INFORMATION
-    video_request_period_s: float = 1.0
-    video_request_attempts: int = 5
-    receive_buffer_bytes: int = 1 << 20
-    mjpeg: MjpegParams = field(default_factory=MjpegParams)
-
-    def __post_init__(self) -> None:
-        for key in ("gcs_sysid", "gcs_compid"):
-            require(1 <= getattr(self, key) <= 255, key, "must be in 1..255")
-        for key in ("heartbeat_period_s", "link_loss_s", "connect_timeout_s",
-                    "command_ack_timeout_s", "command_in_progress_s", "telemetry_rate_hz",
-                    "status_rate_hz", "obstacle_rate_hz", "takeoff_altitude_m",
-                    "video_request_period_s"):
-            require(getattr(self, key) > 0, key, "must be positive")
-        require(self.command_attempts >= 1, "command_attempts", "must be at least 1")
-        require(self.video_request_attempts >= 0, "video_request_attempts",
-                "must not be negative")
-        require(self.flying_altitude_m >= 0, "flying_altitude_m", "must not be negative")
-        require(self.receive_buffer_bytes > 0, "receive_buffer_bytes", "must be positive")
-        require(self.link_loss_s > self.heartbeat_period_s, "link_loss_s",
-                "must be longer than heartbeat_period_s")
-
-
-@dataclass(frozen=True, slots=True)
-class MavlinkEndpoint:
-    """Where the link's socket listens, or where it sends to."""
-
-    mode: Literal["listen", "connect"]
-    host: str
-    port: int
-
-    def describe(self) -> str:
-        verb = "listening on" if self.mode == "listen" else "sending to"
-        return f"{verb} udp {self.host}:{self.port}"
-
-
-def parse_uri(uri: str, base: MavlinkParams | None = None,
-              ) -> tuple[MavlinkEndpoint, MavlinkParams]:
-    """Split a `mavlink+udp://HOST:PORT?mode=...&key=value` URI (see the module note)."""
-    parts = urlsplit(uri)
-    if parts.scheme != SCHEME:
-        raise InputError(f"{uri!r}: not a {SCHEME}:// URI")
-    try:
-        port = parts.port or DEFAULT_PORT
-    except ValueError:
-        raise InputError(f"{uri!r}: the port must be a number in 0..65535") from None
-    query = dict(parse_qsl(parts.query, keep_blank_values=True))
-    mode = query.pop("mode", "listen")
-    if mode not in ("listen", "connect"):
-        raise InputError(f"{uri!r}: mode must be listen or connect, got {mode!r}")
-    host = parts.hostname or "127.0.0.1"
-    params = build(MavlinkParams, _typed_query(query, uri), source=uri, where="link URI",
-                   base=base or MavlinkParams())
-    return MavlinkEndpoint(typing.cast(Literal["listen", "connect"], mode), host, port), params
-
-
-def _typed_query(query: Mapping[str, str], uri: str) -> dict[str, object]:
-    """URI query strings typed after the MavlinkParams fields they name."""
-    hints = typing.get_type_hints(MavlinkParams)
-    typed: dict[str, object] = {}
-    for key, text in query.items():
-        hint = hints.get(key)
-        try:
-            if hint is int:
-                typed[key] = int(text)
-            elif hint is float:
-                typed[key] = float(text)
-            else:
-                typed[key] = text  # strings and literals; build() checks the rest
-        except ValueError:
-            raise ConfigError(f"{uri}: [link URI] {key}: not a number: {text!r}") from None
-    return typed
-
-
 @dataclass(slots=True)
-class LinkCounters:
+class MavlinkLinkCounters(LinkCounters):
     heartbeats_sent: int = 0
     tx_no_peer: int = 0  # nothing to send to yet (listen mode before anyone talked)
-    tx_socket_errors: int = 0
     rx_before_vehicle: int = 0  # valid frames before a vehicle heartbeat
     rx_other_system: int = 0  # valid frames from another system id
     rx_other_component: int = 0  # telemetry from a component that is not the autopilot
     ack_unsolicited: int = 0  # COMMAND_ACK nobody waited for (or for another GCS)
-    link_lost: int = 0
-    link_restored: int = 0
     rate_requests_failed: int = 0
     video_uri_ignored: int = 0  # advertised camera URIs not used (unusable, or a change)
-    telemetry_samples: int = 0
-    range_sweeps: int = 0
-    commands_sent: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,11 +91,11 @@ class MavlinkUdpLink:
         p = self.params
         self._codec = MavlinkCodec(sysid=p.gcs_sysid, compid=p.gcs_compid)
         self._assembler = TelemetryAssembler(flying_altitude_m=p.flying_altitude_m)
-        self._counters = LinkCounters()
+        self._counters = MavlinkLinkCounters()
         self._clock = EventLoopClock()
-        self._telemetry: Latest[Telemetry] = Latest()
-        self._parts: Latest[JpegPart] = Latest()
-        self._ranges: Latest[RangeReading] = Latest()
+        self._telemetry: Mailbox[Telemetry] = Mailbox.latest_value("telemetry")
+        self._parts: Mailbox[JpegPart] = Mailbox.latest_value("frames")
+        self._ranges: Mailbox[RangeReading] = Mailbox.latest_value("ranges")
         self._camera: MjpegReader | None = None
         self._stamps = StampClock(max_age_s=p.mjpeg.max_timestamp_age_s)
         self._camera_known = asyncio.Event()
@@ -225,7 +107,7 @@ class MavlinkUdpLink:
         self._peer: Any = None
         self._transport: asyncio.DatagramTransport | None = None
         self._tlog: TlogWriter | None = None
-        self._tasks: list[asyncio.Task[None]] = []
+        self._tasks = LinkTasks("mavlink")
         self._acks: dict[int, asyncio.Queue[Any]] = {}
         self._command_locks: dict[int, asyncio.Lock] = {}
         self._statustext: deque[tuple[float, str]] = deque(maxlen=8)
@@ -240,18 +122,10 @@ class MavlinkUdpLink:
 
     async def __aenter__(self) -> Self:
         await self._open()
-        try:
-            async with asyncio.timeout(self.params.connect_timeout_s):
-                await self._vehicle_seen.wait()
-        except TimeoutError:
-            report = self._silence_report()
-            await self._close()
-            raise LinkTimeoutError(report) from None
-        except BaseException:
-            await self._close()
-            raise
-        self._spawn(self._configure_vehicle(), "configure")
-        self._spawn(self._run_camera(), "camera")
+        await connect_or_close(self._vehicle_seen, self.params.connect_timeout_s,
+                               close=self._close, silence_report=self._silence_report)
+        self._tasks.spawn(self._configure_vehicle(), "configure")
+        self._tasks.spawn(self._run_camera(), "camera")
         return self
 
     async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
@@ -317,11 +191,7 @@ class MavlinkUdpLink:
     @property
     def counters(self) -> Mapping[str, int]:
         merged = self._codec.counters.as_dict() | self._counters.as_dict()
-        merged |= {
-            "telemetry_overwritten": self._telemetry.overwritten,
-            "frames_overwritten": self._parts.overwritten,
-            "ranges_overwritten": self._ranges.overwritten,
-        }
+        merged |= overwritten_counters(self._telemetry, self._parts, self._ranges)
         if self._camera is not None:
             merged |= self._camera.counters.as_dict()
         return merged
@@ -399,11 +269,6 @@ class MavlinkUdpLink:
         return f" (vehicle said: {recent[-1]!r})" if recent else ""
 
     # ---- background work ----------------------------------------------------------------
-
-    def _spawn(self, coro: Coroutine[Any, Any, None], name: str) -> None:
-        task = asyncio.get_running_loop().create_task(coro, name=f"mavlink-{name}")
-        task.add_done_callback(_log_crash)
-        self._tasks.append(task)
 
     async def _heartbeats(self) -> None:
         loop = asyncio.get_running_loop()
@@ -493,34 +358,26 @@ class MavlinkUdpLink:
     # ---- the socket ---------------------------------------------------------------------
 
     async def _open(self) -> None:
-        loop = asyncio.get_running_loop()
         ep = self.endpoint
         try:
             if ep.mode == "connect":
-                infos = await loop.getaddrinfo(ep.host, ep.port, family=socket.AF_INET,
-                                               type=socket.SOCK_DGRAM)
-                self._peer = infos[0][4]
-                local: tuple[str, int] = ("127.0.0.1" if self._peer[0].startswith("127.")
-                                          else "0.0.0.0", 0)
+                self._peer = await resolve_ipv4(ep.host, ep.port)
+                local = (local_host_for(self._peer[0]), 0)
             else:
                 local = (ep.host, ep.port)
-            transport, _ = await loop.create_datagram_endpoint(
-                lambda: DatagramCallbacks(self._on_datagram, self._on_socket_error),
-                local_addr=local, family=socket.AF_INET)
+            self._transport = await open_udp(
+                self._on_datagram, self._on_socket_error, local=local,
+                receive_buffer_bytes=self.params.receive_buffer_bytes)
         except OSError as exc:
             raise LinkError(f"{SCHEME}: cannot open udp {ep.host}:{ep.port}: "
                             f"{exc.strerror or exc}") from None
-        self._transport = transport
-        sock = transport.get_extra_info("socket")
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, self.params.receive_buffer_bytes)
         if self._tlog_path is not None:
             self._tlog = TlogWriter(self._tlog_path)
-        self._spawn(self._heartbeats(), "heartbeat")
-        self._spawn(self._watchdog(), "watchdog")
+        self._tasks.spawn(self._heartbeats(), "heartbeat")
+        self._tasks.spawn(self._watchdog(), "watchdog")
 
     async def _close(self) -> None:
-        await cancel_and_wait(self._tasks)
-        self._tasks.clear()
+        await self._tasks.stop()
         for mailbox in (self._telemetry, self._parts, self._ranges):
             mailbox.close()
         if self._transport is not None:
@@ -598,7 +455,7 @@ class MavlinkUdpLink:
             if self._vehicle_seen.is_set():
                 self._counters.link_restored += 1
                 log.warning("MAVLink vehicle heard again: link restored")
-                self._spawn(self._configure_vehicle(), "reconfigure")
+                self._tasks.spawn(self._configure_vehicle(), "reconfigure")
             self._connected = True
             self._vehicle_seen.set()
 
@@ -626,8 +483,3 @@ class MavlinkUdpLink:
         if rejections:
             text += f"; {c.rx_datagrams} datagrams, rejected frames: {rejections}"
         return text
-
-
-def _log_crash(task: asyncio.Task[None]) -> None:
-    if not task.cancelled() and task.exception() is not None:
-        log.error("%s stopped", task.get_name(), exc_info=task.exception())

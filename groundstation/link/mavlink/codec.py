@@ -2,22 +2,32 @@
 
 pymavlink's generated dialect (`pymavlink.dialects.v20.common`) is the encoder and the payload
 decoder; the framing in front of it is done here so that every way a datagram can be wrong
-lands in exactly one named counter. Each *frame candidate* (a datagram's first byte, or the
-byte after the previous frame) ends in exactly one outcome, so
+lands in exactly one named counter. Both sides of the link decode with it (the ground station
+and the emulator's vehicle, `sim_bridge.mavlink.firmware`), each with its settings:
+
+- `whitelist`: the messages the side reads (`WHITELIST` for the ground station); every other
+  valid one is counted `rx_not_whitelisted`;
+- `accept_signed`: a signed frame is read unverified (signing keys are not configured, as
+  pymavlink does without a key) or, by default, rejected as `rx_bad_sig`;
+- `accounting` (`Accounting`): what one outcome counts. "frame": each *frame candidate* (a
+  datagram's first byte, or the byte after the previous frame) ends in exactly one outcome and
+  the good frames of a datagram are kept, so
 
     rx_frames == accepted + rx_bad_magic + rx_truncated + rx_bad_incompat + rx_unknown_msgid
                  + rx_bad_crc + rx_bad_sig + rx_not_whitelisted + rx_decode_error
                  + nan_dropped + rx_out_of_range
 
+  "datagram": a datagram is taken whole or not at all, counted once under its first rejection
+  (`rx_not_whitelisted` only when no frame was read: unread frames are skipped), so the same
+  sum equals `rx_datagrams`.
+
 After a frame whose length field was used (unknown id, bad CRC, signed, not whitelisted, ...)
 parsing goes on after it; a bad start byte, a truncation or unknown incompat flags end the
-datagram (nothing after them can be trusted). Only whitelisted messages whose floats are all
-finite and whose values are in range are accepted.
+datagram (nothing after them can be trusted); an empty datagram is a frame cut at byte 0. Only
+whitelisted messages whose floats are all finite and whose values are in range are accepted.
 
-Frames. MAVLink is NED with a front-right-down body; the project's room frame is x, y on the
-floor, z up, yaw counter-clockwise (docs/frames.md). The ground station takes room +x as
-north, so room +y is west: (x, y, z) = (north, -east, -down) and yaw_room = -yaw_ned. Both
-maps are their own inverse. Roll and pitch are the ATTITUDE convention in both.
+The accepted messages become project values in `mavlink.telemetry` (samples, range sweeps,
+the NED-to-room frame maps).
 """
 
 from __future__ import annotations
@@ -25,18 +35,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, get_args
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.types import (
-    Command,
-    FlightState,
-    RangeReading,
-    Telemetry,
-    limited_command,
-    wrap_angle_rad,
-)
+from groundstation.types import Command, limited_command
 
 MAGIC_V1 = 0xFE
 MAGIC_V2 = 0xFD
@@ -62,11 +65,19 @@ WHITELIST: frozenset[str] = frozenset(
 )
 """The messages the ground station reads; every other one is counted and dropped."""
 
+Rejection = Literal["rx_bad_magic", "rx_truncated", "rx_bad_incompat", "rx_unknown_msgid",
+                    "rx_bad_crc", "rx_bad_sig", "rx_not_whitelisted", "rx_decode_error",
+                    "nan_dropped", "rx_out_of_range"]
+"""Every way a frame candidate (or a datagram) can be rejected: one counter each."""
+Outcome = Literal["accepted"] | Rejection
+
+Accounting = Literal["frame", "datagram"]
+"""What one decoding outcome counts: a frame candidate, or a whole datagram (module note)."""
+
 ZMode = Literal["signed", "throttle"]
 """MANUAL_CONTROL z: "signed" puts `up` in -1000..1000 (0 = hold altitude); "throttle" is the
 RC-stick convention of PX4 and ArduPilot, 0..1000 with 500 = hold altitude."""
 
-UINT16_MAX = 65535
 # Values beyond these are not an indoor quadrotor: reject rather than fly on them.
 MAX_POSITION_M = 1.0e4
 MAX_SPEED_MPS = 100.0
@@ -75,33 +86,15 @@ NORTH_ALIGNED_FRAMES = frozenset(
 )
 
 
-def room_yaw_from_ned_yaw(yaw_rad: float) -> float:
-    """Yaw in the room frame from a NED yaw (clockwise from north), wrapped to (-pi, pi].
-
-    The room's +x is north and yaw is counter-clockwise, so yaw_room = -yaw_ned. The map is
-    its own inverse: `room_yaw_from_ned_yaw(yaw_room)` is the NED yaw.
-    """
-    return wrap_angle_rad(-yaw_rad)
-
-
-def room_from_ned(north: float, east: float, down: float) -> tuple[float, float, float]:
-    """A NED vector (position or velocity) in the room frame: (north, -east, -down).
-
-    Its own inverse, like `room_yaw_from_ned_yaw`.
-    """
-    return north, -east, -down
-
-
-def heading_frame(x_room: float, y_room: float, yaw_room_rad: float) -> tuple[float, float]:
-    """A horizontal room-frame vector in the heading frame: (forward, left)."""
-    c, s = math.cos(yaw_room_rad), math.sin(yaw_room_rad)
-    return c * x_room + s * y_room, -s * x_room + c * y_room
-
-
 @dataclass(slots=True)
 class CodecCounters:
-    """Every input and outcome of the codec (see the module note for the invariant)."""
+    """Every input and outcome of the codec (see the module note for the invariant).
 
+    `accounting` is not a counter: it says whether `accepted` and the rejections count frame
+    candidates or datagrams.
+    """
+
+    accounting: Accounting = "frame"
     rx_datagrams: int = 0
     rx_frames: int = 0
     accepted: int = 0
@@ -119,28 +112,22 @@ class CodecCounters:
     tx_nan_zeroed: int = 0  # a non-finite command sent as zero
     tx_clamped: int = 0  # a command outside [-1, 1] clamped
 
-    REJECTIONS: ClassVar[tuple[str, ...]] = (
-        "rx_bad_magic",
-        "rx_truncated",
-        "rx_bad_incompat",
-        "rx_unknown_msgid",
-        "rx_bad_crc",
-        "rx_bad_sig",
-        "rx_not_whitelisted",
-        "rx_decode_error",
-        "nan_dropped",
-        "rx_out_of_range",
-    )
+    REJECTIONS: ClassVar[tuple[Rejection, ...]] = get_args(Rejection)
 
     def rejected(self) -> int:
         return sum(getattr(self, name) for name in self.REJECTIONS)
 
     def balanced(self) -> bool:
-        """The invariant: every frame candidate was accepted or rejected exactly once."""
-        return self.rx_frames == self.accepted + self.rejected()
+        """The invariant: every frame candidate (or datagram) was accepted or rejected once."""
+        judged = self.rx_frames if self.accounting == "frame" else self.rx_datagrams
+        return judged == self.accepted + self.rejected()
+
+    def count(self, outcome: Outcome) -> None:
+        """One more `outcome`."""
+        setattr(self, outcome, getattr(self, outcome) + 1)
 
     def as_dict(self) -> dict[str, int]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "accounting"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -176,7 +163,14 @@ _USED_FLOATS: dict[str, tuple[str, ...]] = {
     "OBSTACLE_DISTANCE": ("increment_f", "angle_offset"),
     "VIDEO_STREAM_INFORMATION": (),
     "STATUSTEXT": (),
+    # What the vehicle reads (`sim_bridge.mavlink.firmware`): COMMAND_LONG's params may be NaN
+    # ("use the default"), so the vehicle checks the ones it uses itself.
+    "MANUAL_CONTROL": (),
+    "COMMAND_LONG": (),
 }
+# MANUAL_CONTROL: an axis at INT16_MAX is "not used"; any other value lies in +-1000.
+AXIS_UNUSED = 32767
+AXIS_FULL_SCALE = 1000
 
 
 def _all_finite(message: Any) -> bool:
@@ -202,15 +196,19 @@ def _in_range(message: Any) -> bool:
     if kind == "EXTENDED_SYS_STATE":
         return bool(message.landed_state <= mavlink.MAV_LANDED_STATE_LANDING)
     if kind == "OBSTACLE_DISTANCE":
-        increment_deg = _increment_deg(message)
+        increment_deg = sector_increment_deg(message)
         return (0.0 < increment_deg <= 360.0 and abs(message.angle_offset) <= 360.0
                 and message.max_distance > message.min_distance
                 and (message.frame == mavlink.MAV_FRAME_BODY_FRD
                      or message.frame in NORTH_ALIGNED_FRAMES))
+    if kind == "MANUAL_CONTROL":
+        return all(v == AXIS_UNUSED or abs(v) <= AXIS_FULL_SCALE
+                   for v in (message.x, message.y, message.z, message.r))
     return True
 
 
-def _increment_deg(message: Any) -> float:
+def sector_increment_deg(message: Any) -> float:
+    """OBSTACLE_DISTANCE's sector width in degrees."""
     # increment_f (an extension) takes precedence when set, as common.xml says.
     return float(message.increment_f) if message.increment_f > 0 else float(message.increment)
 
@@ -218,18 +216,21 @@ def _increment_deg(message: Any) -> float:
 class MavlinkCodec:
     """Decodes datagrams into accepted frames and encodes the ground station's messages.
 
-    One instance per link: it owns the outgoing sequence number and the counters.
+    One instance per link: it owns the outgoing sequence number and the counters. The
+    defaults are the ground station's; the vehicle passes its own (see the module note).
     """
 
     def __init__(self, *, sysid: int = 255, compid: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
-                 whitelist: frozenset[str] = WHITELIST) -> None:
+                 whitelist: frozenset[str] = WHITELIST, accept_signed: bool = False,
+                 accounting: Accounting = "frame") -> None:
         unknown = sorted(whitelist - set(_USED_FLOATS))
         if unknown:
             raise ValueError(f"whitelist names messages outside the codec's set: {unknown}")
         self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._whitelist = whitelist
+        self._accept_signed = accept_signed
         self._on_valid: Callable[[bytes], None] | None = None
-        self.counters = CodecCounters()
+        self.counters = CodecCounters(accounting)
 
     # ---- receive ------------------------------------------------------------------------
 
@@ -237,28 +238,41 @@ class MavlinkCodec:
                         ) -> list[RxFrame]:
         """Every accepted frame of one datagram, in order; never raises for bad bytes.
 
-        `on_valid` sees every frame whose CRC checks, accepted or not (for the .tlog).
+        `on_valid` sees every frame whose CRC checks, accepted or not (for the .tlog, and the
+        vehicle's peers).
         """
         self._on_valid = on_valid
         c = self.counters
         c.rx_datagrams += 1
         frames: list[RxFrame] = []
-        offset = 0
-        while True:
-            if offset == len(data):
-                if offset == 0:  # an empty datagram is a frame cut at byte 0
-                    c.rx_frames += 1
-                    c.rx_truncated += 1
-                return frames
-            c.rx_frames += 1
-            end = self._decode_one(data, offset, frames)
-            if end is None:
-                return frames
-            offset = end
+        outcomes = self._frame_outcomes(data, frames)
+        c.rx_frames += len(outcomes)
+        if c.accounting == "frame":
+            for outcome in outcomes:
+                c.count(outcome)
+            return frames
+        dropped = [o for o in outcomes if o not in ("accepted", "rx_not_whitelisted")]
+        if dropped or not frames:
+            c.count(dropped[0] if dropped else "rx_not_whitelisted")
+            return []
+        c.count("accepted")
+        return frames
 
-    def _decode_one(self, data: bytes, offset: int, out: list[RxFrame]) -> int | None:
-        """Decode the frame at `offset`; the offset after it, or None to drop the rest."""
-        c = self.counters
+    def _frame_outcomes(self, data: bytes, out: list[RxFrame]) -> list[Outcome]:
+        """The outcome of each frame candidate of `data`, the accepted frames put in `out`."""
+        if not data:
+            return ["rx_truncated"]  # an empty datagram is a frame cut at byte 0
+        outcomes: list[Outcome] = []
+        offset: int | None = 0
+        while offset is not None and offset < len(data):
+            outcome, offset = self._decode_one(data, offset, out)
+            outcomes.append(outcome)
+        return outcomes
+
+    def _decode_one(self, data: bytes, offset: int, out: list[RxFrame],
+                    ) -> tuple[Outcome, int | None]:
+        """Decode the frame at `offset`: its outcome and the offset after it (None: drop the
+        rest of the datagram)."""
         remaining = len(data) - offset
         magic = data[offset]
         if magic == MAGIC_V2:
@@ -266,18 +280,15 @@ class MavlinkCodec:
         elif magic == MAGIC_V1:
             header_len = HEADER_V1
         else:
-            c.rx_bad_magic += 1
-            return None
+            return "rx_bad_magic", None
         if remaining < header_len:
-            c.rx_truncated += 1
-            return None
+            return "rx_truncated", None
         payload_len = data[offset + 1]
         signed = False
         if magic == MAGIC_V2:
             incompat = data[offset + 2]
             if incompat & ~IFLAG_SIGNED:
-                c.rx_bad_incompat += 1
-                return None
+                return "rx_bad_incompat", None
             signed = bool(incompat & IFLAG_SIGNED)
             msgid = data[offset + 7] | data[offset + 8] << 8 | data[offset + 9] << 16
         else:
@@ -285,40 +296,31 @@ class MavlinkCodec:
         crc_end = offset + header_len + payload_len
         end = crc_end + CRC_LEN + (SIGNATURE_LEN if signed else 0)
         if end > len(data):
-            c.rx_truncated += 1
-            return None
+            return "rx_truncated", None
         cls = mavlink.mavlink_map.get(msgid)
         if cls is None:
-            c.rx_unknown_msgid += 1
-            return end
+            return "rx_unknown_msgid", end
         crc = mavlink.x25crc(data[offset + 1:crc_end])
         crc.accumulate(bytes((cls.crc_extra,)))
         if crc.crc != data[crc_end] | data[crc_end + 1] << 8:
-            c.rx_bad_crc += 1
-            return end
+            return "rx_bad_crc", end
         raw = bytes(data[offset:end])
         if self._on_valid is not None:
             self._on_valid(raw)
-        if signed:  # signing is not configured: a signed frame cannot be verified
-            c.rx_bad_sig += 1
-            return end
+        if signed and not self._accept_signed:  # no key is configured: it cannot be verified
+            return "rx_bad_sig", end
         if cls.msgname not in self._whitelist:
-            c.rx_not_whitelisted += 1
-            return end
+            return "rx_not_whitelisted", end
         try:
             message = self._mav.decode(bytearray(raw))
         except mavlink.MAVError:
-            c.rx_decode_error += 1
-            return end
+            return "rx_decode_error", end
         if not _all_finite(message):
-            c.nan_dropped += 1
-            return end
+            return "nan_dropped", end
         if not _in_range(message):
-            c.rx_out_of_range += 1
-            return end
-        c.accepted += 1
+            return "rx_out_of_range", end
         out.append(RxFrame(message, raw))
-        return end
+        return "accepted", end
 
     # ---- send ---------------------------------------------------------------------------
 
@@ -377,170 +379,3 @@ def is_vehicle_heartbeat(message: Any) -> bool:
     return bool(message.get_type() == "HEARTBEAT"
                 and message.autopilot != mavlink.MAV_AUTOPILOT_INVALID
                 and message.type != mavlink.MAV_TYPE_GCS)
-
-
-_LANDED_STATES = {
-    mavlink.MAV_LANDED_STATE_ON_GROUND: FlightState.LANDED,
-    mavlink.MAV_LANDED_STATE_IN_AIR: FlightState.FLYING,
-    mavlink.MAV_LANDED_STATE_TAKEOFF: FlightState.TAKING_OFF,
-    mavlink.MAV_LANDED_STATE_LANDING: FlightState.LANDING,
-}
-
-
-@dataclass(frozen=True, slots=True)
-class _Motion:
-    """Where the velocities and the altitude of a sample come from, as received."""
-
-    time_s: float
-    altitude_m: float
-    vz_mps: float
-    vx_mps: float  # room frame (rotated by the yaw at sample time) or body frame
-    vy_mps: float
-    body_frame: bool
-
-
-class TelemetryAssembler:
-    """Merges one vehicle's latest messages into `Telemetry` samples.
-
-    ATTITUDE gives the attitude; LOCAL_POSITION_NED (the autopilot's own estimate) gives the
-    altitude (-z) and the velocities, rotated into the heading frame with the latest yaw;
-    without a LOCAL_POSITION_NED in the last `position_fresh_s`, OPTICAL_FLOW gives them
-    instead: forward = flow_comp_m_x, left = -flow_comp_m_y, altitude = ground_distance, and
-    the climb rate is the first difference of ground_distance on the vehicle's clock.
-    HEARTBEAT gives the armed flag, SYS_STATUS the battery, EXTENDED_SYS_STATE the flight
-    state; without EXTENDED_SYS_STATE the vehicle counts as flying when armed and above
-    `flying_altitude_m`. A sample is produced on each ATTITUDE or velocity message once both
-    kinds have been seen.
-    """
-
-    def __init__(self, *, flying_altitude_m: float = 0.3, position_fresh_s: float = 1.0,
-                 ) -> None:
-        self._flying_altitude_m = flying_altitude_m
-        self._position_fresh_s = position_fresh_s
-        self._attitude: Any = None
-        self._attitude_s = 0.0
-        self._motion: _Motion | None = None
-        self._position_s = -math.inf
-        self._flow: tuple[int, float] | None = None  # (time_usec, ground_distance) of the last
-        self._armed = False
-        self._emergency = False
-        self._battery_pct: float | None = None
-        self._landed_state: FlightState | None = None
-
-    @property
-    def yaw_ned_rad(self) -> float | None:
-        """The latest NED yaw, for north-aligned range sweeps."""
-        return None if self._attitude is None else float(self._attitude.yaw)
-
-    @property
-    def armed(self) -> bool:
-        return self._armed
-
-    def update(self, message: Any, now_s: float) -> Telemetry | None:
-        kind = message.get_type()
-        if kind == "HEARTBEAT":
-            self._armed = bool(message.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            self._emergency = message.system_status == mavlink.MAV_STATE_EMERGENCY
-        elif kind == "SYS_STATUS":
-            remaining = message.battery_remaining
-            self._battery_pct = None if remaining < 0 else float(remaining)
-        elif kind == "EXTENDED_SYS_STATE":
-            self._landed_state = _LANDED_STATES.get(message.landed_state)
-        elif kind == "ATTITUDE":
-            self._attitude, self._attitude_s = message, now_s
-            return self._sample()
-        elif kind == "LOCAL_POSITION_NED":
-            north, west, up = room_from_ned(message.vx, message.vy, message.vz)
-            self._motion = _Motion(now_s, -float(message.z), up, north, west, body_frame=False)
-            self._position_s = now_s
-            return self._sample()
-        elif kind == "OPTICAL_FLOW" and now_s - self._position_s > self._position_fresh_s:
-            self._motion = self._flow_motion(message, now_s)
-            return self._sample()
-        return None
-
-    def _flow_motion(self, message: Any, now_s: float) -> _Motion:
-        previous = self._motion
-        distance_m = float(message.ground_distance)
-        if distance_m < 0:  # negative: distance unknown
-            distance_m = previous.altitude_m if previous is not None else 0.0
-        vz_mps = previous.vz_mps if previous is not None else 0.0
-        if self._flow is not None and message.ground_distance >= 0:
-            dt_s = (message.time_usec - self._flow[0]) * 1e-6
-            if 0.0 < dt_s <= 1.0:
-                vz_mps = (distance_m - self._flow[1]) / dt_s
-        if message.ground_distance >= 0:
-            self._flow = (int(message.time_usec), distance_m)
-        return _Motion(now_s, distance_m, vz_mps, float(message.flow_comp_m_x),
-                       -float(message.flow_comp_m_y), body_frame=True)
-
-    def _sample(self) -> Telemetry | None:
-        att, motion = self._attitude, self._motion
-        if att is None or motion is None:
-            return None
-        yaw_room = room_yaw_from_ned_yaw(att.yaw)
-        if motion.body_frame:
-            forward, left = motion.vx_mps, motion.vy_mps
-        else:
-            forward, left = heading_frame(motion.vx_mps, motion.vy_mps, yaw_room)
-        return Telemetry(
-            time_s=min(self._attitude_s, motion.time_s),
-            roll_rad=float(att.roll),
-            pitch_rad=float(att.pitch),
-            yaw_rad=yaw_room,
-            altitude_m=motion.altitude_m,
-            vx_body_mps=forward,
-            vy_body_mps=left,
-            vz_mps=motion.vz_mps,
-            battery_pct=self._battery_pct,
-            armed=self._armed,
-            flight_state=self._flight_state(motion.altitude_m),
-        )
-
-    def _flight_state(self, altitude_m: float) -> FlightState:
-        if self._emergency:
-            return FlightState.EMERGENCY
-        if self._landed_state is not None:
-            return self._landed_state
-        flying = self._armed and altitude_m > self._flying_altitude_m
-        return FlightState.FLYING if flying else FlightState.LANDED
-
-
-def range_reading(message: Any, *, time_s: float, yaw_ned_rad: float | None,
-                  ) -> RangeReading | None:
-    """OBSTACLE_DISTANCE as a body-relative sweep; None for a north-aligned sweep before any
-    attitude is known (it cannot be turned into the body frame yet).
-
-    Sector i covers angle_offset + i * increment degrees, clockwise from forward (BODY_FRD)
-    or from north; distances are centimetres, UINT16_MAX = no reading, max_distance + 1 =
-    nothing seen, below min_distance = no reading.
-    """
-    if message.frame == mavlink.MAV_FRAME_BODY_FRD:
-        reference_cw_rad = 0.0
-    elif yaw_ned_rad is None:
-        return None
-    else:
-        reference_cw_rad = -yaw_ned_rad  # north-aligned: subtract the heading
-    increment_deg = _increment_deg(message)
-    bearings: list[float] = []
-    distances: list[float] = []
-    clear: list[float] = []
-    for i, distance_cm in enumerate(message.distances):
-        sector_deg = message.angle_offset + i * increment_deg
-        if i * increment_deg >= 360.0 or distance_cm == UINT16_MAX:
-            continue
-        bearing_rad = wrap_angle_rad(-(math.radians(sector_deg) + reference_cw_rad))
-        if distance_cm > message.max_distance:
-            clear.append(bearing_rad)
-        elif distance_cm >= message.min_distance:
-            bearings.append(bearing_rad)
-            distances.append(distance_cm / 100.0)
-    return RangeReading(
-        time_s=time_s,
-        bearings_rad=tuple(bearings),
-        distances_m=tuple(distances),
-        clear_bearings_rad=tuple(clear),
-        min_range_m=message.min_distance / 100.0,
-        max_range_m=message.max_distance / 100.0,
-        sector_width_rad=math.radians(increment_deg),
-    )

@@ -1,9 +1,9 @@
 """A scripted AR.Drone 2.0 for the contract suite: it reports exactly what it is told to.
 
-No SimDrone behind it: the navdata says what `Report` (tests/link/drivers.py) says, REF is
-answered by a per-request policy, PCMDs are recorded, pushed images go out as H.264 in PaVE
-on its TCP port and pushed sweeps in the range-sweep option. The bytes are the project's
-codecs, the sockets real loopback ones. `ArdroneDriver` is the contract's `Driver` for it.
+No SimDrone behind it: the navdata says what `Report` (tests/link/vehicle_report.py) says,
+REF is answered by a per-request policy, PCMDs are recorded, pushed images go out as H.264
+in PaVE on its TCP port and pushed sweeps in the range-sweep option. The bytes are the
+project's codecs, the sockets real loopback ones. `ArdroneDriver` is the contract's `Driver` for it.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any, Self
 import numpy as np
 from numpy.typing import NDArray
 
-from groundstation.link.ardrone.adapter import ArdroneParams, ArdroneUdpLink
-from groundstation.link.ardrone.at import AtParser, Pcmd, PcmdMag, Ref, command_from_pcmd
+from groundstation.link.ardrone.adapter import ArdroneUdpLink
+from groundstation.link.ardrone.at import Pcmd, PcmdMag, Ref, command_from_pcmd
 from groundstation.link.ardrone.navdata import (
     ControlState,
     DemoData,
@@ -33,10 +33,19 @@ from groundstation.link.ardrone.options import (
     encode_time_option,
     with_options,
 )
+from groundstation.link.ardrone.params import ArdroneParams
 from groundstation.link.ardrone.pave import pave_for_h264
 from groundstation.link.h264 import H264Encoder, H264EncoderParams
 from groundstation.types import FlightState
-from tests.link.drivers import CONNECT_TIMEOUT_S, LINK_LOSS_S, Answer, Report, Request
+from sim_bridge.ardrone.at_parser import AtParser
+from tests.link.vehicle_report import (
+    CONNECT_TIMEOUT_S,
+    LINK_LOSS_S,
+    Answer,
+    Capabilities,
+    Report,
+    Request,
+)
 
 NAVDATA_RATE_HZ = 50.0
 CONTROL_STATES = {
@@ -235,7 +244,16 @@ class ArdronePeer:
 
 
 class ArdroneDriver:
-    """The contract's `Driver` for `ArdroneUdpLink` in front of an `ArdronePeer`."""
+    """The contract's `Driver` for `ArdroneUdpLink` in front of an `ArdronePeer`.
+
+    Where the AR.Drone differs by design: the keep-alive repeats the latest command at 30 Hz
+    (the drone needs one at least every 2 s), so the drone sees each command many times; its
+    images are grey (the H.264 decoder's output, as BGR); a refused take-off is a state bit
+    (VBAT_LOW), not an answer; the emergency shows in navdata's state.
+    """
+
+    capabilities = Capabilities(sees_each_command=False, refusal_says="refused by the drone",
+                                grey_frames=True, reports_emergency=True)
 
     def __init__(self, peer: ArdronePeer, link: ArdroneUdpLink) -> None:
         self.peer = peer

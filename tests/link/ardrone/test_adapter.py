@@ -15,8 +15,9 @@ from groundstation.link.ardrone.adapter import ArdroneUdpLink
 from groundstation.link.ardrone.config import ArdroneLimits
 from groundstation.link.ardrone.navdata import DroneState
 from groundstation.types import HOVER, Command, FlightState, Telemetry
-from sim_bridge.drone import Phase
-from tests.link.ardrone.emulator import (
+from sim_bridge.drone import VehiclePhase as Phase
+from tests.link.ardrone.proxies import UdpProxy
+from tests.sim_bridge.ardrone_emulator import (
     TEST_LINK,
     RunningEmulator,
     TruthRecord,
@@ -26,7 +27,6 @@ from tests.link.ardrone.emulator import (
     same,
     scenario_file,
 )
-from tests.link.ardrone.proxies import UdpProxy
 from tests.sim_bridge.helpers import phase
 
 pytestmark = pytest.mark.realtime

@@ -1,5 +1,5 @@
-"""AT commands: the spec's worked values, the sign mapping, the writer's packing and NaN policy,
-and the parser's firmware rules."""
+"""AT commands: the spec's worked values, the sign mapping, the writer's packing and NaN policy
+(the parser's firmware rules: tests/sim_bridge/test_at_parser.py)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,6 @@ from groundstation.link.ardrone.at import (
     HOVER_PCMD,
     INT32_MAX,
     AtCommand,
-    AtParser,
     AtWriter,
     Calib,
     Comwdg,
@@ -206,115 +205,3 @@ def test_bad_non_motion_arguments_raise_and_send_nothing() -> None:
         encode_command(Ftrim(), -1)
     with pytest.raises(InputError, match="not a finite float32"):
         float_to_int32(1e39)
-
-
-# --- parser -----------------------------------------------------------------------------------
-
-ALL_COMMANDS: list[AtCommand] = [
-    Ref(takeoff=True),
-    Ref(emergency=True),
-    Ref(),
-    Pcmd(PcmdFlag.PROGRESSIVE | PcmdFlag.COMBINED_YAW, -0.8, 0.5, -1.0, 0.25),
-    PcmdMag(5, 0.1 + 0.0, -0.75, 0.0, 1.0, 0.5, 0.25),
-    Ftrim(),
-    Calib(0),
-    config("general:navdata_demo", True),
-    config("leds:leds_anim", "3,1073741824,2"),
-    ConfigIds("0a1b2c3d", "00000000", "ffffffff"),
-    Ctrl(ControlMode.ACK),
-    Comwdg(),
-]
-
-
-def _float32(command: AtCommand) -> AtCommand:
-    """The command as the drone holds it: floats rounded to float32."""
-    if isinstance(command, Pcmd | PcmdMag):
-        rounded = [int32_to_float(float_to_int32(v)) for v in command.values()]
-        return type(command)(command.flags, *rounded)
-    return command
-
-
-@pytest.mark.parametrize("separator", [b"\r", b"\n", b"\r\n"])
-def test_parse_inverts_encode_with_any_separator(separator: bytes) -> None:
-    datagram = b"".join(
-        encode_command(c, i + 1).replace(b"\r", separator) for i, c in enumerate(ALL_COMMANDS)
-    )
-    parser = AtParser()
-    received = parser.feed(datagram)
-    assert [r.command for r in received] == [_float32(c) for c in ALL_COMMANDS]
-    assert [r.sequence for r in received] == list(range(1, len(ALL_COMMANDS) + 1))
-    assert parser.counters.accepted == len(ALL_COMMANDS) == parser.counters.commands()
-
-
-def test_sequence_rules() -> None:
-    parser = AtParser()
-
-    def accepted(*sequences: int) -> list[int]:
-        datagram = b"".join(encode_command(Comwdg(), s) for s in sequences)
-        return [r.sequence for r in parser.feed(datagram)]
-
-    assert accepted(0) == [0]  # the npm client's first command
-    assert accepted(1, 2, 5) == [1, 2, 5]
-    assert accepted(3, 5) == []  # below, and equal to, the last accepted
-    assert accepted(6) == [6]
-    assert accepted(1, 2) == [1, 2]  # 1 restarts the count
-    assert parser.counters.stale_sequence == 2
-    nan_bits = struct.unpack("<i", struct.pack("<f", math.nan))[0]
-    assert parser.feed(f"AT*PCMD=1,1,{nan_bits},0,0,0\r".encode()) == []  # dropped: no reset
-    assert accepted(2, 3) == [3]
-    parser.restart()
-    assert accepted(40_000) == [40_000]  # a new session starts anywhere
-
-
-def test_node_style_ref_and_cvdrone_style_ftrim() -> None:
-    parser = AtParser()
-    received = parser.feed(b"AT*REF=0,512\rAT*REF=1,256\rAT*REF=2,0\rAT*FTRIM=3,\r")
-    assert [r.command for r in received] == [
-        Ref(takeoff=True),
-        Ref(emergency=True),
-        Ref(),
-        Ftrim(),
-    ]
-
-
-def test_too_long_datagram_is_rejected_whole() -> None:
-    parser = AtParser()
-    head = encode_command(Ref(takeoff=True), 1)
-
-    def datagram(chars: int) -> bytes:
-        filler = chars - len(head) - len(encode_command(config("k:v", ""), 2))
-        return head + encode_command(config("k:v", "x" * filler), 2)
-
-    assert len(datagram(AT_MAX_DATAGRAM_CHARS)) == AT_MAX_DATAGRAM_CHARS
-    assert len(parser.feed(datagram(AT_MAX_DATAGRAM_CHARS))) == 2
-    parser.restart()
-    assert parser.feed(datagram(AT_MAX_DATAGRAM_CHARS + 1)) == []
-    assert parser.counters.datagrams_too_long == 1
-    assert parser.counters.commands() == 2
-
-
-def test_malformed_unknown_and_non_finite_are_dropped_and_counted() -> None:
-    parser = AtParser()
-    nan_bits = struct.unpack("<i", struct.pack("<f", math.nan))[0]
-    received = parser.feed(
-        b"AT*LED=1,3,1056964608,2\r"  # unknown name: ignored, sequence untouched
-        b"AT*PCMD=2,1,0,0\r"  # too few arguments
-        b"AT*REF=3,\"512\"\r"  # a string where an integer goes
-        b"AT*REF=4,99999999999\r"  # beyond int32
-        b"at*ref=5,0\r"  # lower case
-        b"AT*REF=6\r"  # missing argument
-        b"AT*CONFIG_IDS=7,\"1\",\"2\",\"3\"\r"  # ids that are not 8 hex digits
-        + f"AT*PCMD=8,1,{nan_bits},0,0,0\r".encode()
-        + b"AT*REF=9,512\r"
-        b"AT*REF=10,0"  # no terminator: truncated
-    )
-    assert [r.command for r in received] == [Ref(takeoff=True)]
-    c = parser.counters
-    assert (c.unknown, c.malformed, c.non_finite, c.accepted) == (1, 7, 1, 1)
-    assert c.commands() == 10
-
-
-def test_parser_clamps_floats_as_the_drone_does() -> None:
-    two = float_to_int32(2.0)
-    received = AtParser().feed(f"AT*PCMD=1,1,{two},{-two},0,0\r".encode())
-    assert received[0].command == Pcmd(1, 1.0, -1.0, 0.0, 0.0)

@@ -7,7 +7,6 @@ from __future__ import annotations
 import random
 
 from groundstation.link.ardrone.at import (
-    AtParser,
     Calib,
     Config,
     ControlMode,
@@ -22,6 +21,7 @@ from groundstation.link.ardrone.at import (
     pcmd_from_command,
 )
 from groundstation.types import Command
+from sim_bridge.ardrone.at_parser import AtParser
 from tests.link.ardrone.node_peer import run_node
 
 

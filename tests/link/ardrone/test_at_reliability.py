@@ -1,11 +1,10 @@
-"""R3 of the reliability plan: the AT encoder never sends a NaN / Inf bit pattern, float ⇄ int32
-round-trips exactly, and 10,000 malformed AT datagrams never crash the parser, which keeps
-to the sequence rules and counts every command."""
+"""R3 of the reliability plan: the AT encoder never sends a NaN / Inf bit pattern and float ⇄
+int32 round-trips exactly (the 10,000 malformed datagrams into the emulator's parser:
+tests/sim_bridge/test_at_parser.py)."""
 
 from __future__ import annotations
 
 import math
-import random
 import re
 import struct
 
@@ -18,26 +17,18 @@ from groundstation.link.ardrone.at import (
     INT32_MAX,
     INT32_MIN,
     AtCommand,
-    AtParser,
     AtWriter,
-    Comwdg,
-    Ctrl,
-    Ftrim,
     Pcmd,
     PcmdMag,
-    Ref,
-    config,
-    encode_command,
     float_to_int32,
     int32_to_float,
     pcmd_from_command,
 )
 from groundstation.types import Command
+from sim_bridge.ardrone.at_parser import AtParser
 
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True)
 FLOAT32 = st.floats(width=32, allow_nan=False, allow_infinity=False, allow_subnormal=True)
-SEED = 7341
-MALFORMED_DATAGRAMS = 10_000
 
 
 def _bits(value: float) -> int:
@@ -103,77 +94,3 @@ def test_any_command_maps_to_a_sendable_pcmd(forward: float, left: float, up: fl
     assert all(math.isfinite(v) for v in received.command.values())
     finite = all(math.isfinite(v) for v in (forward, left, up, yaw_ccw))
     assert writer.counters.nan_dropped == (0 if finite else 1)
-
-
-# --- 10,000 malformed datagrams into the parser -----------------------------------------------
-
-
-def _valid_datagram(rng: random.Random, sequence: int) -> bytes:
-    commands: list[AtCommand] = [
-        Ref(takeoff=rng.random() < 0.5),
-        Pcmd(1, rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)),
-        config("control:altitude_max", rng.randint(500, 5000)),
-        Ctrl(5),
-        Ftrim(),
-        Comwdg(),
-    ]
-    picked = rng.sample(commands, rng.randint(1, 4))
-    return b"".join(encode_command(c, sequence + i) for i, c in enumerate(picked))
-
-
-def _mutate(rng: random.Random, datagram: bytes) -> bytes:
-    data = bytearray(datagram)
-    kind = rng.randrange(10)
-    if kind == 0:  # random bytes
-        return rng.randbytes(rng.randint(0, 300))
-    if kind == 1:  # truncated anywhere
-        return bytes(data[: rng.randrange(len(data) + 1)])
-    if kind == 2:  # flipped bits
-        for _ in range(rng.randint(1, 4)):
-            data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
-        return bytes(data)
-    if kind == 3:  # inserted or deleted bytes
-        at = rng.randrange(len(data) + 1)
-        return bytes(data[:at] + rng.randbytes(rng.randint(0, 5)) + data[at + 1 :])
-    if kind == 4:  # over the datagram limit
-        return bytes(data * (AT_MAX_DATAGRAM_CHARS // len(data) + 1))
-    if kind == 5:  # NaN / Inf bit patterns in a PCMD
-        special = rng.choice([math.nan, math.inf, -math.inf])
-        bits = struct.unpack("<i", struct.pack("<f", special))[0]
-        return f"AT*PCMD={rng.randint(0, 50)},1,{bits},0,0,{bits}\r".encode() + datagram
-    if kind == 6:  # separators changed, doubled, removed
-        return bytes(data).replace(b"\r", rng.choice([b"\n", b"\r\n", b"\r\r", b"", b"\n\r"]))
-    if kind == 7:  # sequence numbers out of range or old
-        number = rng.choice([rng.randint(0, 100), 2**31, 2**32 + 5, 10**12])
-        return re.sub(rb"=\d+", f"={number}".encode(), bytes(data), count=1)
-    if kind == 8:  # arguments of the wrong kind
-        return bytes(data).replace(b",", b',"', 1)
-    return bytes(data)  # unchanged: keeps valid traffic in the mix
-
-
-def _pieces(datagram: bytes) -> int:
-    normalized = datagram.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    return sum(1 for piece in normalized.split(b"\n") if piece)
-
-
-def test_malformed_datagrams_never_crash_and_keep_the_sequence_rules() -> None:
-    rng = random.Random(SEED)
-    parser = AtParser()
-    last: int | None = None
-    expected_commands = 0
-    for i in range(MALFORMED_DATAGRAMS):
-        datagram = _mutate(rng, _valid_datagram(rng, 1 + 3 * i))
-        if len(datagram) <= AT_MAX_DATAGRAM_CHARS:
-            expected_commands += _pieces(datagram)
-        for received in parser.feed(datagram):
-            sequence = received.sequence
-            assert last is None or sequence > last or sequence == 1, f"seed {SEED}, #{i}"
-            last = sequence
-            if isinstance(received.command, Pcmd | PcmdMag):
-                assert all(math.isfinite(v) and abs(v) <= 1 for v in received.command.values())
-    counters = parser.counters
-    assert counters.datagrams == MALFORMED_DATAGRAMS
-    assert counters.commands() == expected_commands
-    assert counters.accepted > 1000  # the valid part of the traffic still flows
-    assert min(counters.malformed, counters.stale_sequence, counters.non_finite,
-               counters.datagrams_too_long, counters.unknown) > 0

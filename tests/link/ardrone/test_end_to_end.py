@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import re
-import socket
 import subprocess
 import sys
 import threading
@@ -24,9 +23,9 @@ import pytest
 from groundstation.runtime.flight_log import read_flight_log
 from groundstation.runtime.summary import true_path_errors
 from sim_bridge.truth_publisher import open_session
-from tests.conftest import REPO_ROOT
-from tests.link.ardrone.emulator import FIG14
-from tests.sim_bridge.helpers import free_port
+from tests.sim_bridge.ardrone_emulator import FIG14
+from tests.support.paths import REPO_ROOT
+from tests.support.ports import free_tcp_port
 
 pytestmark = pytest.mark.realtime
 
@@ -64,8 +63,8 @@ def emulator_ports(process: subprocess.Popen[str]) -> tuple[int, int, int]:
 
 def test_groundstation_flies_the_default_scenario_over_the_ardrone_protocol(
         tmp_path: Path) -> None:
-    truth_endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
-    state_endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+    truth_endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    state_endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     session: Any = None
     with subprocess.Popen(
         [sys.executable, "-m", "sim_bridge", "--protocol", "ardrone", "--scenario", str(FIG14),

@@ -11,7 +11,6 @@ import pytest
 
 from groundstation.errors import InputError
 from groundstation.link.ardrone.at import (
-    AtParser,
     AtWriter,
     Config,
     ConfigIds,
@@ -40,6 +39,7 @@ from groundstation.link.ardrone.navdata import (
     parse_navdata,
 )
 from groundstation.types import FlightState
+from sim_bridge.ardrone.at_parser import AtParser
 from tests.link.ardrone.node_peer import fixture_bytes
 
 V5_BOOTSTRAP = bytes.fromhex("88776655" "100c804f" "01000000" "00000000" "ffff0800" "a6020000")

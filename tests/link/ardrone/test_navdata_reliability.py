@@ -11,6 +11,8 @@ import random
 import struct
 from collections.abc import Callable
 
+import pytest
+
 from groundstation.link.ardrone.navdata import (
     NAVDATA_MAGIC,
     SEQUENCE_REORDER_WINDOW,
@@ -112,6 +114,7 @@ def _assert_finite(navdata: Navdata) -> None:
             assert math.isfinite(getattr(navdata.demo, item.name)), item.name
 
 
+@pytest.mark.realtime
 def test_fifty_thousand_bad_packets_all_discarded_and_counted() -> None:
     rng = random.Random(SEED)
     decoder = NavdataDecoder()

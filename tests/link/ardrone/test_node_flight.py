@@ -14,9 +14,9 @@ from typing import Any
 
 import pytest
 
-from sim_bridge.drone import Phase
-from tests.link.ardrone.emulator import TruthRecord, running_emulator
+from sim_bridge.drone import VehiclePhase as Phase
 from tests.link.ardrone.node_peer import AR_DRONE_DIR, NODE_DIR
+from tests.sim_bridge.ardrone_emulator import TruthRecord, running_emulator
 
 pytestmark = pytest.mark.realtime
 

@@ -80,6 +80,7 @@ def test_node_fixtures_split_to_the_frames_node_reports(name: str, frames: int) 
     assert splitter.counters.frames == frames and splitter.buffered_bytes == 0
 
 
+@pytest.mark.realtime  # seconds of CPU: every boundary of a long stream
 def test_every_chunk_boundary() -> None:
     stream = fixture_bytes("pave-68.bin")
     reference, _ = split(stream, len(stream))

@@ -7,17 +7,12 @@ from pathlib import Path
 import pytest
 
 from groundstation.errors import ConfigError, InputError
-from groundstation.link.ardrone.adapter import (
-    ArdroneParams,
-    ArdroneUdpLink,
-    connect_configs,
-    load_ardrone_params,
-    navdata_configs,
-    parse_uri,
-)
+from groundstation.link.ardrone.adapter import ArdroneUdpLink
 from groundstation.link.ardrone.at import Config
 from groundstation.link.ardrone.config import ArdroneLimits, limit_configs, with_config
-from tests.conftest import CONFIGS
+from groundstation.link.ardrone.params import ArdroneParams, load_ardrone_params, parse_uri
+from groundstation.link.ardrone.session import connect_configs, navdata_configs
+from tests.support.paths import CONFIGS
 
 
 def test_the_defaults_are_the_drones_own_ports() -> None:

@@ -13,8 +13,8 @@ from groundstation.link.ardrone.adapter import ArdroneUdpLink
 from groundstation.localization.localizer import Localizer
 from groundstation.types import CameraFrame, Command, Telemetry, wrap_angle_rad
 from sim_bridge.config import floor_and_camera
-from tests.link.ardrone.emulator import TEST_LINK, running_emulator, scenario_file
 from tests.link.ardrone.proxies import TcpProxy
+from tests.sim_bridge.ardrone_emulator import TEST_LINK, running_emulator, scenario_file
 
 pytestmark = pytest.mark.realtime
 

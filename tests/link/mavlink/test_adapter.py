@@ -21,16 +21,13 @@ from groundstation.errors import (
     LinkError,
     LinkTimeoutError,
 )
-from groundstation.link.mavlink.adapter import (
-    MavlinkEndpoint,
-    MavlinkParams,
-    MavlinkUdpLink,
-    parse_uri,
-)
+from groundstation.link.mavlink.adapter import MavlinkUdpLink
+from groundstation.link.mavlink.params import MavlinkEndpoint, MavlinkParams, parse_uri
 from groundstation.types import Command
-from tests.link.drivers import TEST_MAVLINK_PARAMS, free_udp_port
+from tests.link.drivers import TEST_MAVLINK_PARAMS
 from tests.link.mavlink.peer import MavlinkPeer
 from tests.link.mjpeg_server import MjpegServer, jpeg, sample_image
+from tests.support.ports import free_udp_port
 
 
 async def eventually(condition: object, timeout_s: float = 2.0) -> None:
@@ -71,6 +68,20 @@ def test_uri_forms() -> None:
 def test_bad_uris_name_the_problem(uri: str, error: type[Exception], message: str) -> None:
     with pytest.raises(error, match=message):
         parse_uri(uri)
+
+
+@pytest.mark.parametrize(("query", "message"), [
+    ("gcs_sysid=2.5", "gcs_sysid: expected an integer, got '2.5'"),
+    ("link_loss_s=soon", "link_loss_s: expected a number, got 'soon'"),
+    ("mjpeg=fast", r"unknown key 'mjpeg' \(known: .*gcs_sysid.*mode.*z_mode"),
+    ("heartbeat_period_s=", "heartbeat_period_s: expected a number, got ''"),
+])
+def test_the_shared_query_parser_refuses_unknown_keys_and_bad_values(query: str,
+                                                                     message: str) -> None:
+    uri = f"mavlink+udp://127.0.0.1:14550?{query}"
+    with pytest.raises(ConfigError, match=message) as refused:
+        parse_uri(uri)
+    assert str(refused.value).startswith(f"{uri}: [link URI]")  # names the URI
 
 
 # ---- connecting ---------------------------------------------------------------------------

@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.mavlink.codec import (
-    MavlinkCodec,
+from groundstation.link.mavlink.codec import MavlinkCodec
+from groundstation.link.mavlink.telemetry import (
     TelemetryAssembler,
     heading_frame,
     range_reading,
@@ -98,6 +98,35 @@ def test_signed_frames_are_rejected_without_signing_and_then_parsing_goes_on() -
     codec = MavlinkCodec()
     got = codec.decode_datagram(signed + attitude())
     assert len(got) == 1 and codec.counters.rx_bad_sig == 1
+
+
+def test_a_side_may_read_signed_frames_unverified() -> None:
+    signer = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    signer.signing.secret_key = bytes(32)
+    signer.signing.sign_outgoing = True
+    signed = bytes(signer.attitude_encode(0, 0, 0, 0, 0, 0, 0).pack(signer))
+    codec = MavlinkCodec(accept_signed=True)
+    got = codec.decode_datagram(signed + attitude())
+    assert len(got) == 2 and codec.counters.rx_bad_sig == 0 and codec.counters.balanced()
+
+
+def test_per_datagram_accounting_takes_a_datagram_whole_or_not_at_all() -> None:
+    codec = MavlinkCodec(accounting="datagram")
+    gps = frame(VEHICLE.gps_raw_int_encode(0, 3, 1, 2, 3, 4, 5, 6, 7, 8))
+    assert codec.decode_datagram(attitude() + b"\x00") == []  # counted once, its first problem
+    assert len(codec.decode_datagram(attitude() + gps + attitude())) == 2  # gps skipped
+    assert codec.decode_datagram(gps) == []  # nothing this side reads
+    c = codec.counters
+    assert (c.rx_datagrams, c.rx_frames, c.accepted) == (3, 6, 1)
+    assert (c.rx_bad_magic, c.rx_not_whitelisted) == (1, 1) and c.balanced()
+
+
+def test_the_vehicle_side_reads_sticks_within_full_scale() -> None:
+    codec = MavlinkCodec(whitelist=frozenset({"MANUAL_CONTROL"}))
+    full_scale_and_unused = VEHICLE.manual_control_encode(1, 1000, 32767, -1000, 0, 0)
+    assert len(codec.decode_datagram(frame(full_scale_and_unused))) == 1
+    assert codec.decode_datagram(frame(VEHICLE.manual_control_encode(1, 1001, 0, 0, 0, 0))) == []
+    assert codec.counters.rx_out_of_range == 1
 
 
 def test_unknown_ids_are_skipped_by_their_length() -> None:

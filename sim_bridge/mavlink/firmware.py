@@ -1,14 +1,23 @@
 """The simulated drone as a MAVLink 2 vehicle: telemetry streams out, sticks and commands in.
 
-pymavlink's dialect `pymavlink.dialects.v20.common` is the codec; the transport is whatever
-the caller gives (`send(datagram, address)`): an asyncio UDP endpoint (`open_udp`), or a list
-in memory for in-process lockstep use without sockets.
+The firmware's rules without a socket: datagrams come in through `receive_datagram`, frames
+go out through the caller's `send(datagram, address)`: the UDP endpoint
+(`sim_bridge.mavlink.endpoint`), or a list in memory for in-process lockstep use.
+pymavlink's dialect `pymavlink.dialects.v20.common` is the encoder.
+
+Datagrams are decoded by the ground station's codec (`groundstation.link.mavlink.codec`)
+with the vehicle's settings: only `HANDLED` messages are read, signed frames are read
+unverified, and a datagram is taken whole or not at all, so its counters (the ground
+station's names) add up per datagram: `rx_datagrams == accepted + rejections`. A command
+addressed to another system or component is the vehicle's own rule: not executed, counted
+`rx_wrong_target` (a frame the codec accepted).
 
 Addressing, like SITL: telemetry goes to the configured ground-station address and to every
 peer that sent a valid MAVLink frame in the last `peer_timeout_s`.
 
 Frames at the edge (the core speaks the project's frames, see ground-pattern.md):
-- MANUAL_CONTROL -> Command (each axis / 1000; INT16_MAX = axis unused = 0):
+- MANUAL_CONTROL -> Command (each axis / 1000; INT16_MAX = axis unused = 0; any other value
+  beyond +-1000 is the codec's `rx_out_of_range`):
   x -> forward (+ = forward), y -> left = -y (MAVLink + = right), z -> up (vertical speed;
   0 holds the altitude, -1000..1000, not a 0..1000 throttle), r -> yaw_ccw = -r (MAVLink
   + = clockwise, as PX4 and ArduPilot read it).
@@ -25,8 +34,6 @@ Frames at the edge (the core speaks the project's frames, see ground-pattern.md)
 
 from __future__ import annotations
 
-import argparse
-import asyncio
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,32 +41,35 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.localization.camera import CameraModel
+from groundstation.link.mavlink.codec import AXIS_FULL_SCALE, AXIS_UNUSED, MavlinkCodec
 from groundstation.types import Command
-from sim_bridge.drone import Outcome, Phase, SimDrone, Verdict
-from sim_bridge.mavlink_rx import RxCounters, decode_datagram
-from sim_bridge.protocols import parse_address
-from sim_bridge.runner import TIME_EPS_S, Runner
+from sim_bridge.drone import CommandOutcome, CommandVerdict, SimDrone, VehiclePhase
+from sim_bridge.protocols import Address, VideoStream
+from sim_bridge.runner import TIME_EPS_S
 
-Address = tuple[str, int]
-
-INT16_MAX = 32767
+HANDLED = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "COMMAND_LONG"})
+"""The messages the vehicle reads: the codec counts any other as `rx_not_whitelisted`."""
 UINT16_MAX = 65535
 FORCE_DISARM_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in the air
 
 VERDICT_RESULT = {
-    Verdict.ACCEPTED: mavlink.MAV_RESULT_ACCEPTED,
-    Verdict.TEMPORARILY_REJECTED: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
-    Verdict.DENIED: mavlink.MAV_RESULT_DENIED,
+    CommandVerdict.ACCEPTED: mavlink.MAV_RESULT_ACCEPTED,
+    CommandVerdict.TEMPORARILY_REJECTED: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    CommandVerdict.DENIED: mavlink.MAV_RESULT_DENIED,
 }
 LANDED_STATE = {
-    Phase.LANDED: mavlink.MAV_LANDED_STATE_ON_GROUND,
-    Phase.TAKING_OFF: mavlink.MAV_LANDED_STATE_TAKEOFF,
-    Phase.FLYING: mavlink.MAV_LANDED_STATE_IN_AIR,
-    Phase.LANDING: mavlink.MAV_LANDED_STATE_LANDING,
+    VehiclePhase.LANDED: mavlink.MAV_LANDED_STATE_ON_GROUND,
+    VehiclePhase.TAKING_OFF: mavlink.MAV_LANDED_STATE_TAKEOFF,
+    VehiclePhase.FLYING: mavlink.MAV_LANDED_STATE_IN_AIR,
+    VehiclePhase.LANDING: mavlink.MAV_LANDED_STATE_LANDING,
 }
 # HEARTBEAT custom_mode: the flight phase.
-CUSTOM_MODE = {Phase.LANDED: 0, Phase.TAKING_OFF: 1, Phase.FLYING: 2, Phase.LANDING: 3}
+CUSTOM_MODE = {
+    VehiclePhase.LANDED: 0,
+    VehiclePhase.TAKING_OFF: 1,
+    VehiclePhase.FLYING: 2,
+    VehiclePhase.LANDING: 3,
+}
 SENSORS = (
     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -69,23 +79,6 @@ SENSORS = (
     | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
 )
-
-
-@dataclass(frozen=True, slots=True)
-class VideoStream:
-    """What VIDEO_STREAM_INFORMATION advertises for the bottom camera."""
-
-    uri: str
-    framerate_hz: float
-    width_px: int
-    height_px: int
-    hfov_deg: float
-
-    @classmethod
-    def of_camera(cls, uri: str, model: CameraModel, framerate_hz: float) -> VideoStream:
-        """The advertisement of a camera served at `uri` (the pinhole's horizontal FOV)."""
-        hfov_deg = math.degrees(2 * math.atan(model.width_px / 2 / model.fx_px))
-        return cls(uri, framerate_hz, model.width_px, model.height_px, hfov_deg)
 
 
 @dataclass
@@ -148,11 +141,13 @@ class MavlinkVehicle:
         self.gcs = gcs
         self._video = video
         self._peers: dict[Address, float] = {}
-        self.counters = RxCounters()
-        self.tx_frames = 0
-        self.tx_errors = 0
         cfg = sim.config
         self.system_id, self.component_id = cfg.system_id, cfg.component_id
+        self._codec = MavlinkCodec(sysid=self.system_id, compid=self.component_id,
+                                   whitelist=HANDLED, accept_signed=True, accounting="datagram")
+        self.counters = self._codec.counters  # tx_frames: every frame sent, to each peer
+        self.rx_wrong_target = 0
+        self.tx_errors = 0
         self._encoder = _Encoder(self.system_id, self.component_id, self._broadcast)
         rates = cfg.mavlink
         defaults: dict[int, float | None] = {
@@ -201,60 +196,40 @@ class MavlinkVehicle:
 
     def receive_datagram(self, data: bytes, addr: Address) -> None:
         """Handle one datagram from `addr`; never raises for bad data (it is counted)."""
-        self.counters.datagrams += 1
-        decoded = decode_datagram(data)
-        if decoded.problem is not None:
-            self.counters.rejected[decoded.problem] += 1
+        valid: list[bytes] = []
+        frames = self._codec.decode_datagram(data, valid.append)
+        if not valid:  # a sender becomes a peer by any valid frame, read or not
             return
         now = self._now()
         self._peers[addr] = now
-        problem: str | None = None
-        handled = 0
-        for message in decoded.messages:
-            result = self._handle(message, now)
-            if result == "handled":
-                handled += 1
-            elif result != "ignored" and problem is None:
-                problem = result
-        if problem is not None:
-            self.counters.rejected[problem] += 1
-        elif handled:
-            self.counters.accepted += 1
-        else:
-            self.counters.rejected["rx_ignored"] += 1
-
-    def _handle(self, message: mavlink.MAVLink_message, now: float) -> str:
-        kind = message.get_type()
-        if kind == "HEARTBEAT":
-            if message.type == mavlink.MAV_TYPE_GCS:
-                self.sim.note_gcs_heartbeat()
-            return "handled"
-        if kind == "MANUAL_CONTROL":
-            return self._manual_control(message)
-        if kind == "COMMAND_LONG":
-            return self._command_long(message, now)
-        return "ignored"
+        for frame in frames:
+            message = frame.message
+            kind = message.get_type()
+            if kind == "HEARTBEAT":
+                if message.type == mavlink.MAV_TYPE_GCS:
+                    self.sim.note_gcs_heartbeat()
+            elif kind == "MANUAL_CONTROL":
+                self._manual_control(message)
+            else:  # COMMAND_LONG, the last of `HANDLED`
+                self._command_long(message, now)
 
     def _for_us(self, system: int, component: int | None = None) -> bool:
-        return system in (0, self.system_id) and component in (None, 0, self.component_id)
+        """Addressed to this vehicle (0: to every one); if not, counted `rx_wrong_target`."""
+        if system in (0, self.system_id) and component in (None, 0, self.component_id):
+            return True
+        self.rx_wrong_target += 1
+        return False
 
-    def _manual_control(self, m: Any) -> str:
+    def _manual_control(self, m: Any) -> None:
         if not self._for_us(m.target):
-            return "rx_wrong_target"
-        axes = []
-        for value in (m.x, m.y, m.z, m.r):
-            if value == INT16_MAX:  # this axis is not used
-                value = 0
-            if not -1000 <= value <= 1000:
-                return "rx_out_of_range"
-            axes.append(value / 1000.0)
-        x, y, z, r = axes
+            return
+        x, y, z, r = (0.0 if v == AXIS_UNUSED else v / AXIS_FULL_SCALE
+                      for v in (m.x, m.y, m.z, m.r))
         self.sim.set_stick(Command(forward=x, left=-y, up=z, yaw_ccw=-r))
-        return "handled"
 
-    def _command_long(self, m: Any, now: float) -> str:
+    def _command_long(self, m: Any, now: float) -> None:
         if not self._for_us(m.target_system, m.target_component):
-            return "rx_wrong_target"
+            return
         cmd = int(m.command)
         followup: mavlink.MAVLink_message | None = None
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -272,28 +247,28 @@ class MavlinkVehicle:
             outcome, followup = self._request_message(m.param1, now)
         else:
             self._ack(m, mavlink.MAV_RESULT_UNSUPPORTED)
-            return "handled"
+            return
         self._ack(m, VERDICT_RESULT[outcome.verdict])
         if followup is not None:
             self._emit(followup)
-        return "handled"
 
-    def _arm_disarm(self, param1: float, param2: float) -> Outcome:
+    def _arm_disarm(self, param1: float, param2: float) -> CommandOutcome:
         if param1 == 1.0:
             return self.sim.arm()
         if param1 == 0.0:
             return self.sim.disarm(force=param2 == FORCE_DISARM_MAGIC)
-        return Outcome(Verdict.DENIED, f"param1 must be 0 or 1, got {param1}")
+        return CommandOutcome(CommandVerdict.DENIED, f"param1 must be 0 or 1, got {param1}")
 
     def _stream_id(self, value: float) -> int | None:
         if not math.isfinite(value) or value != int(value) or int(value) not in self._streams:
             return None
         return int(value)
 
-    def _set_message_interval(self, msg: float, interval_us: float, now: float) -> Outcome:
+    def _set_message_interval(self, msg: float, interval_us: float, now: float) -> CommandOutcome:
         msg_id = self._stream_id(msg)
         if msg_id is None:
-            return Outcome(Verdict.DENIED, f"message {msg} is not streamed by this vehicle")
+            return CommandOutcome(
+                CommandVerdict.DENIED, f"message {msg} is not streamed by this vehicle")
         stream = self._streams[msg_id]
         if interval_us == 0:
             stream.interval_s = stream.default_s
@@ -303,25 +278,28 @@ class MavlinkVehicle:
             # No faster than the physics: a message per physics step at most.
             stream.interval_s = max(interval_us * 1e-6, self.sim.dt_s)
         else:
-            return Outcome(Verdict.DENIED, f"interval {interval_us} us")
+            return CommandOutcome(CommandVerdict.DENIED, f"interval {interval_us} us")
         stream.restart(now)
-        return Outcome(Verdict.ACCEPTED, "")
+        return CommandOutcome(CommandVerdict.ACCEPTED, "")
 
-    def _get_message_interval(self, msg: float) -> tuple[Outcome, mavlink.MAVLink_message | None]:
+    def _get_message_interval(
+        self, msg: float
+    ) -> tuple[CommandOutcome, mavlink.MAVLink_message | None]:
         msg_id = self._stream_id(msg)
         if msg_id is None:
-            return Outcome(Verdict.DENIED, "not streamed"), None
+            return CommandOutcome(CommandVerdict.DENIED, "not streamed"), None
         interval = self._streams[msg_id].interval_s
         us = -1 if interval is None else round(interval * 1e6)
-        return Outcome(Verdict.ACCEPTED, ""), self._encoder.mav.message_interval_encode(msg_id, us)
+        reply = self._encoder.mav.message_interval_encode(msg_id, us)
+        return CommandOutcome(CommandVerdict.ACCEPTED, ""), reply
 
     def _request_message(
         self, msg: float, now: float
-    ) -> tuple[Outcome, mavlink.MAVLink_message | None]:
+    ) -> tuple[CommandOutcome, mavlink.MAVLink_message | None]:
         msg_id = self._stream_id(msg)
         if msg_id is None:
-            return Outcome(Verdict.DENIED, "not available"), None
-        return Outcome(Verdict.ACCEPTED, ""), self._builders[msg_id](now)
+            return CommandOutcome(CommandVerdict.DENIED, "not available"), None
+        return CommandOutcome(CommandVerdict.ACCEPTED, ""), self._builders[msg_id](now)
 
     def _ack(self, m: Any, result: int) -> None:
         src = m.get_header()
@@ -343,7 +321,7 @@ class MavlinkVehicle:
         for addr in targets:
             try:
                 self._send(frame, addr)
-                self.tx_frames += 1
+                self.counters.tx_frames += 1
             except OSError:
                 self.tx_errors += 1
 
@@ -386,7 +364,7 @@ class MavlinkVehicle:
             -1,
             round(battery.remaining_pct),
             0,
-            self.counters.rejected_total % 65536,
+            self.counters.rejected() % 65536,
             0,
             0,
             0,
@@ -467,113 +445,5 @@ class MavlinkVehicle:
         )
 
     def counters_dict(self) -> dict[str, int]:
-        return {**self.counters.as_dict(), "tx_frames": self.tx_frames, "tx_errors": self.tx_errors}
-
-
-class _UdpProtocol(asyncio.DatagramProtocol):
-    def __init__(self) -> None:
-        self.vehicle: MavlinkVehicle | None = None
-        self.send_errors = 0
-
-    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
-        if self.vehicle is not None:
-            self.vehicle.receive_datagram(data, (str(addr[0]), int(addr[1])))
-
-    def error_received(self, exc: Exception) -> None:
-        # e.g. ICMP port unreachable while no ground station listens yet: count, carry on.
-        self.send_errors += 1
-
-
-@dataclass
-class UdpEndpoint:
-    """A `MavlinkVehicle` on a bound UDP socket."""
-
-    vehicle: MavlinkVehicle
-    transport: asyncio.DatagramTransport
-    protocol: _UdpProtocol
-
-    @property
-    def address(self) -> Address:
-        host, port = self.transport.get_extra_info("sockname")[:2]
-        return str(host), int(port)
-
-    def next_due_s(self) -> float:
-        return self.vehicle.next_due_s()
-
-    def pump(self, t_s: float) -> None:
-        self.vehicle.pump(t_s)
-
-    def describe(self) -> list[str]:
-        host, port = self.address
-        gcs = self.vehicle.gcs
-        to = f", telemetry to {gcs[0]}:{gcs[1]}" if gcs is not None else ""
-        return [
-            f"mavlink: udp {host}:{port}, system {self.vehicle.system_id} "
-            f"component {self.vehicle.component_id}{to}"
-        ]
-
-    def counters(self) -> dict[str, int]:
-        return {**self.vehicle.counters_dict(), "tx_send_errors": self.protocol.send_errors}
-
-    def close(self) -> None:
-        self.transport.close()
-
-
-async def open_udp(
-    sim: SimDrone,
-    *,
-    bind: Address,
-    gcs: Address | None,
-    now: Callable[[], float],
-    video: VideoStream | None = None,
-) -> UdpEndpoint:
-    """Bind `bind` (port 0: any free one) and serve the vehicle there. OSError if busy."""
-    loop = asyncio.get_running_loop()
-    transport, protocol = await loop.create_datagram_endpoint(_UdpProtocol, local_addr=bind)
-    vehicle = MavlinkVehicle(sim, send=transport.sendto, now=now, gcs=gcs, video=video)
-    protocol.vehicle = vehicle
-    return UdpEndpoint(vehicle, transport, protocol)
-
-
-# ----- the command line's protocol entry (see sim_bridge.protocols) ------------------------
-
-HELP = "a MAVLink 2 vehicle over UDP (pymavlink's common dialect)"
-MJPEG_CAMERA = True  # the camera is advertised by VIDEO_STREAM_INFORMATION, served over HTTP
-DEFAULT_VEHICLE_PORT = 14555
-DEFAULT_GCS = ("127.0.0.1", 14550)
-
-
-def add_arguments(group: argparse._ArgumentGroup) -> None:
-    group.add_argument(
-        "--mavlink-port",
-        type=int,
-        default=DEFAULT_VEHICLE_PORT,
-        metavar="PORT",
-        help=f"UDP port the vehicle listens on (default {DEFAULT_VEHICLE_PORT}; 0: any free)",
-    )
-    group.add_argument(
-        "--mavlink-bind",
-        default="127.0.0.1",
-        metavar="HOST",
-        help="address the vehicle listens on (default 127.0.0.1)",
-    )
-    group.add_argument(
-        "--mavlink-gcs",
-        type=parse_address,
-        default=DEFAULT_GCS,
-        metavar="HOST:PORT",
-        help="ground-station address telemetry is sent to (default 127.0.0.1:14550); "
-        "every peer that talks to the vehicle gets it too",
-    )
-
-
-async def open_endpoint(
-    args: argparse.Namespace, sim: SimDrone, runner: Runner, video: VideoStream | None
-) -> UdpEndpoint:
-    return await open_udp(
-        sim,
-        bind=(args.mavlink_bind, args.mavlink_port),
-        gcs=args.mavlink_gcs,
-        now=runner.sync,
-        video=video,
-    )
+        return {**self.counters.as_dict(), "rx_wrong_target": self.rx_wrong_target,
+                "tx_errors": self.tx_errors}

@@ -1,11 +1,11 @@
-"""The simulated drone as an AR.Drone 2.0: AT commands in, navdata and H.264 video out.
+"""The AR.Drone 2.0 firmware's rules around a `SimDrone`: AT commands in, navdata out.
 
-The same `SimDrone` as the MAVLink endpoint, behind the AR.Drone's own ports (spec
-`ardrone-protocol.md`): AT commands on UDP `port_base + 6` (5556), navdata on UDP
-`port_base + 4` (5554), video on TCP `port_base + 5` (5555), on 127.0.0.1 by default. The
-groundstation codecs do every byte: `AtParser` (the firmware's sequence rules; malformed,
-unknown and non-finite commands dropped and counted), `encode_navdata`, `pave_for_h264`,
-`H264Encoder`.
+No sockets: the endpoint (`sim_bridge.ardrone.endpoint`) hands each AT datagram to
+`receive_at` and each navdata-port datagram's sender to `receive_wake_up`, and sends what
+`pump` produces through the `send_navdata(packet, address)` it was given. The codecs do every
+byte: `AtParser` (`sim_bridge.ardrone.at_parser`: the firmware's sequence rules; malformed,
+unknown and non-finite commands dropped and counted), and the ground station's
+`encode_navdata` and navdata options (spec `ardrone-protocol.md`).
 
 What the firmware does, as emulated here:
 - REF: take-off on the rising edge of bit 9 while landed (arm, then the SimDrone's take-off),
@@ -34,42 +34,21 @@ What the firmware does, as emulated here:
   bootstrap, the AT sequence forgotten; a drone in the air hovers (HOVERING / lost com) and,
   `lost_com_hover_s` later, lands. The SimDrone's stick failsafe (`[sim.failsafe]`) does not
   apply to this protocol: the held PCMD is the drone's until the link is lost.
-- Video (`ardrone_video`): the bottom camera as H.264 in PaVE frames while channel 1 is
-  selected.
+- Video (`sim_bridge.ardrone.video`): the bottom camera as H.264 in PaVE frames while
+  channel 1 is selected (`video_channel`).
 """
 
 from __future__ import annotations
 
-import argparse
-import asyncio
 import enum
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import asdict, dataclass
 
-from groundstation.link.ardrone.at import (
-    AtCommand,
-    AtParser,
-    Calib,
-    Comwdg,
-    Config,
-    ConfigIds,
-    ControlMode,
-    Ctrl,
-    Ftrim,
-    Pcmd,
-    PcmdMag,
-    Ref,
-    command_from_pcmd,
-)
+from groundstation.link.ardrone import at
 from groundstation.link.ardrone.config import (
-    AT_OFFSET,
-    NAVDATA_OFFSET,
-    PORT_BASE,
     VIDEO_CHANNEL_BOTTOM,
     VIDEO_CHANNEL_FRONT,
-    VIDEO_OFFSET,
     ArdroneLimits,
     with_config,
 )
@@ -88,12 +67,10 @@ from groundstation.link.ardrone.options import (
     with_options,
 )
 from groundstation.types import HOVER, Command, limited_command
-from sim_bridge.ardrone_video import ArdroneVideo
-from sim_bridge.drone import Phase, SimDrone, Verdict
-from sim_bridge.mavlink_vehicle import VideoStream
-from sim_bridge.runner import TIME_EPS_S, Runner
-
-Address = tuple[str, int]
+from sim_bridge.ardrone.at_parser import AtParser
+from sim_bridge.drone import CommandVerdict, SimDrone, VehiclePhase
+from sim_bridge.protocols import Address
+from sim_bridge.runner import TIME_EPS_S
 
 SDK_NAVDATA_OPTIONS = DEMO_OPTIONS_MASK | (1 << 16)  # demo | vision_detect (config_keys.h)
 ALWAYS_ON = (
@@ -151,7 +128,7 @@ class VehicleCounters:
     com_lost_landings: int = 0
 
     def as_dict(self) -> dict[str, int]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return asdict(self)
 
 
 class ArdroneVehicle:
@@ -180,7 +157,7 @@ class ArdroneVehicle:
         self._com_lost_after_s = self.params.com_lost_s
         self._last_at_s: float | None = None
         self._lost_at_s: float | None = None  # None: the link is up
-        self._last_ref = Ref()
+        self._last_ref = at.Ref()
         self._held = HOVER  # the last PCMD, unscaled
         self._emergency = False
         self._crash_seen = False
@@ -209,32 +186,32 @@ class ArdroneVehicle:
         while len(self._subscribers) > self.params.max_navdata_clients:
             del self._subscribers[min(self._subscribers, key=self._subscribers.__getitem__)]
 
-    def _apply(self, command: AtCommand) -> None:
+    def _apply(self, command: at.AtCommand) -> None:
         self._ack = command_ack_after(self._ack, command)
         match command:
-            case Ref():
+            case at.Ref():
                 self._on_ref(command)
-            case Pcmd() | PcmdMag():
-                self._held = command_from_pcmd(command)
+            case at.Pcmd() | at.PcmdMag():
+                self._held = at.command_from_pcmd(command)
                 self._apply_stick()
-            case Ftrim():
+            case at.Ftrim():
                 if self.sim.airborne:
                     self.counters.ftrims_ignored += 1
                 else:
                     self.counters.ftrims += 1
-            case Calib():
+            case at.Calib():
                 self.counters.calibrations += 1
-            case Config():
+            case at.Config():
                 self._on_config(command)
-            case ConfigIds():
+            case at.ConfigIds():
                 self.counters.configs_ignored += 1
-            case Ctrl(mode=mode):
-                if mode != ControlMode.ACK:
+            case at.Ctrl(mode=mode):
+                if mode != at.ControlMode.ACK:
                     self.counters.ctrl_unsupported += 1
-            case Comwdg():
+            case at.Comwdg():
                 self.counters.comwdg += 1
 
-    def _on_ref(self, ref: Ref) -> None:
+    def _on_ref(self, ref: at.Ref) -> None:
         takeoff_edge = ref.takeoff and not self._last_ref.takeoff
         emergency_edge = ref.emergency and not self._last_ref.emergency
         self._last_ref = ref
@@ -244,16 +221,16 @@ class ArdroneVehicle:
         if self._emergency:
             return
         if takeoff_edge:
-            if sim.phase is not Phase.LANDED:
+            if sim.phase is not VehiclePhase.LANDED:
                 self.counters.takeoff_edges_ignored += 1
-            elif sim.arm().verdict is Verdict.ACCEPTED and (
-                sim.takeoff().verdict is Verdict.ACCEPTED
+            elif sim.arm().verdict is CommandVerdict.ACCEPTED and (
+                sim.takeoff().verdict is CommandVerdict.ACCEPTED
             ):
                 self.counters.takeoffs += 1
             else:
                 sim.disarm()
                 self.counters.takeoffs_refused += 1
-        elif not ref.takeoff and sim.phase in (Phase.TAKING_OFF, Phase.FLYING):
+        elif not ref.takeoff and sim.phase in (VehiclePhase.TAKING_OFF, VehiclePhase.FLYING):
             sim.land()
             self.counters.landings += 1
 
@@ -268,7 +245,7 @@ class ArdroneVehicle:
             self.sim.disarm(force=True)  # in the air: it falls
         self._crash_seen = self.sim.crashed
 
-    def _on_config(self, command: Config) -> None:
+    def _on_config(self, command: at.Config) -> None:
         key, value = command.key, command.value
         applied = True
         if key == "general:navdata_demo" and value in ("TRUE", "FALSE"):
@@ -349,7 +326,7 @@ class ArdroneVehicle:
             self._apply_stick()  # the firmware holds the last PCMD: keep it fresh in the sim
         elif (
             sim.airborne
-            and sim.phase is not Phase.LANDING
+            and sim.phase is not VehiclePhase.LANDING
             and t_s - self._lost_at_s >= self.params.lost_com_hover_s
         ):
             sim.land()
@@ -437,169 +414,16 @@ class ArdroneVehicle:
 
     def _control_state(self) -> tuple[ControlState, int]:
         phase = self.sim.phase
-        if self._emergency or phase is Phase.LANDED:
+        if self._emergency or phase is VehiclePhase.LANDED:
             return ControlState.LANDED, 0
-        if phase is Phase.TAKING_OFF:
+        if phase is VehiclePhase.TAKING_OFF:
             return ControlState.TRANS_TAKEOFF, 0
-        if phase is Phase.LANDING:
+        if phase is VehiclePhase.LANDING:
             return ControlState.TRANS_LANDING, 0
         if self._lost_at_s is not None:
             return ControlState.HOVERING, HOVERING_LOST_COM
         return (ControlState.HOVERING if self._held == HOVER else ControlState.FLYING), 0
 
     def counters_dict(self) -> dict[str, int]:
-        at = {f"at_{f.name}": getattr(self.parser.counters, f.name)
-              for f in fields(self.parser.counters)}
-        return self.counters.as_dict() | at
-
-
-# ----- sockets -----------------------------------------------------------------------------
-
-
-class _Datagrams(asyncio.DatagramProtocol):
-    def __init__(self, on_datagram: Callable[[bytes, Address], None]) -> None:
-        self._on_datagram = on_datagram
-        self.errors = 0
-
-    def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
-        self._on_datagram(data, (str(addr[0]), int(addr[1])))
-
-    def error_received(self, exc: Exception) -> None:
-        self.errors += 1  # e.g. ICMP port unreachable from a client that went away
-
-
-@dataclass
-class ArdroneEndpoint:
-    """The vehicle and its video on their sockets; one `Endpoint` for the runner."""
-
-    vehicle: ArdroneVehicle
-    video: ArdroneVideo
-    at_transport: asyncio.DatagramTransport
-    navdata_transport: asyncio.DatagramTransport
-    video_server: asyncio.Server
-    at_protocol: _Datagrams
-    navdata_protocol: _Datagrams
-
-    @property
-    def ports(self) -> tuple[int, int, int]:
-        """(AT, navdata, video) ports, as bound."""
-        return (
-            int(self.at_transport.get_extra_info("sockname")[1]),
-            int(self.navdata_transport.get_extra_info("sockname")[1]),
-            int(self.video_server.sockets[0].getsockname()[1]),
-        )
-
-    @property
-    def host(self) -> str:
-        return str(self.at_transport.get_extra_info("sockname")[0])
-
-    def next_due_s(self) -> float:
-        return min(self.vehicle.next_due_s(), self.video.next_due_s())
-
-    def pump(self, t_s: float) -> None:
-        self.vehicle.pump(t_s)
-        self.video.pump(t_s)
-
-    def describe(self) -> list[str]:
-        at, navdata, video = self.ports
-        host = self.host
-        return [
-            f"ardrone: AT udp {host}:{at}, navdata udp {host}:{navdata}, video tcp "
-            f"{host}:{video} (H.264 in PaVE; video:video_channel 1 = the bottom camera)"
-        ]
-
-    def counters(self) -> dict[str, int]:
-        return {
-            **self.vehicle.counters_dict(),
-            **self.video.counters.as_dict(),
-            "rx_socket_errors": self.at_protocol.errors + self.navdata_protocol.errors,
-        }
-
-    def close(self) -> None:
-        self.video.close()
-        self.video_server.close()
-        self.at_transport.close()
-        self.navdata_transport.close()
-
-
-async def open_ardrone(
-    sim: SimDrone,
-    *,
-    host: str,
-    port_base: int,
-    now: Callable[[], float],
-    params: ArdroneEmulatorParams | None = None,
-) -> ArdroneEndpoint:
-    """Bind the three ports at `port_base` + 6 / + 4 / + 5 (0: any free ones, see `ports`)
-    and serve the drone there. OSError if a port is busy."""
-    def port(offset: int) -> int:
-        return 0 if port_base == 0 else port_base + offset
-
-    loop = asyncio.get_running_loop()
-    p = params or ArdroneEmulatorParams()
-    holder: list[ArdroneVehicle] = []
-    at_transport, at_protocol = await loop.create_datagram_endpoint(
-        lambda: _Datagrams(lambda data, addr: holder[0].receive_at(data)),
-        local_addr=(host, port(AT_OFFSET)))
-    try:
-        navdata_transport, navdata_protocol = await loop.create_datagram_endpoint(
-            lambda: _Datagrams(lambda data, addr: holder[0].receive_wake_up(addr)),
-            local_addr=(host, port(NAVDATA_OFFSET)))
-    except OSError:
-        at_transport.close()
-        raise
-    vehicle = ArdroneVehicle(sim, send_navdata=navdata_transport.sendto, now=now, params=p)
-    holder.append(vehicle)
-    video = ArdroneVideo(sim, lambda: vehicle.video_channel == VIDEO_CHANNEL_BOTTOM,
-                         p.video_max_backlog_bytes)
-    try:
-        server = await loop.create_server(video.protocol, host, port(VIDEO_OFFSET))
-    except OSError:
-        at_transport.close()
-        navdata_transport.close()
-        raise
-    return ArdroneEndpoint(vehicle, video, at_transport, navdata_transport, server, at_protocol,
-                           navdata_protocol)
-
-
-# ----- the command line's protocol entry (see sim_bridge.protocols) ------------------------
-
-HELP = "an AR.Drone 2.0 (AT commands, navdata, H.264 video in PaVE) on its own ports"
-MJPEG_CAMERA = False  # the video goes out on the drone's own TCP port
-
-
-def _port_base(text: str) -> int:
-    """`--ardrone-port-base` as an argparse type: 0, or a base whose ports all exist."""
-    if not text.isdigit() or not (int(text) == 0 or 1 <= int(text) <= 65535 - AT_OFFSET):
-        raise argparse.ArgumentTypeError(
-            f"expected 0 or a number in 1..{65535 - AT_OFFSET}, got {text!r}")
-    return int(text)
-
-
-def add_arguments(group: argparse._ArgumentGroup) -> None:
-    group.add_argument(
-        "--ardrone-port-base",
-        type=_port_base,
-        default=PORT_BASE,
-        metavar="N",
-        help=f"AT on udp N+{AT_OFFSET}, navdata on udp N+{NAVDATA_OFFSET}, video on tcp "
-        f"N+{VIDEO_OFFSET} (default {PORT_BASE}: the drone's 5556, 5554, 5555; 0: any free "
-        "ports, printed)",
-    )
-    group.add_argument(
-        "--ardrone-bind",
-        default="127.0.0.1",
-        metavar="HOST",
-        help="address the drone listens on (default 127.0.0.1)",
-    )
-
-
-async def open_endpoint(
-    args: argparse.Namespace, sim: SimDrone, runner: Runner, video: VideoStream | None
-) -> ArdroneEndpoint:
-    """The drone on its ports; `video` (the MJPEG camera's advert) is not used: the AR.Drone
-    streams its own H.264 on the video port."""
-    del video
-    return await open_ardrone(
-        sim, host=args.ardrone_bind, port_base=args.ardrone_port_base, now=runner.sync
-    )
+        parsed = {f"at_{name}": n for name, n in asdict(self.parser.counters).items()}
+        return self.counters.as_dict() | parsed

@@ -14,7 +14,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass
 
 from groundstation.link.ardrone.pave import FrameType, pave_for_h264
 from groundstation.link.h264 import H264Encoder, H264EncoderParams
@@ -33,7 +33,7 @@ class VideoCounters:
     video_bytes_sent: int = 0
 
     def as_dict(self) -> dict[str, int]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return asdict(self)
 
 
 @dataclass(slots=True)

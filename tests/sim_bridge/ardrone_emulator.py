@@ -17,20 +17,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import urlencode
 
-from groundstation.link.ardrone.adapter import ArdroneParams
+from groundstation.link.ardrone.params import ArdroneParams
 from groundstation.scenario import load_scenario
 from groundstation.types import Command
-from sim_bridge.ardrone_vehicle import (
-    ArdroneEmulatorParams,
-    ArdroneEndpoint,
-    ArdroneVehicle,
-    open_ardrone,
-)
+from sim_bridge.ardrone.endpoint import ArdroneEndpoint, open_ardrone
+from sim_bridge.ardrone.firmware import ArdroneEmulatorParams, ArdroneVehicle
 from sim_bridge.clock import RealTimeClock
 from sim_bridge.config import sim_config_from_scenario
-from sim_bridge.drone import Phase, SimDrone
+from sim_bridge.drone import SimDrone, VehiclePhase
 from sim_bridge.runner import Runner
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
 
 FIG14 = CONFIGS / "fig14_room.toml"
 
@@ -75,7 +71,7 @@ class TruthRecord:
     v_left_mps: float
     vz_mps: float
     battery_pct: float
-    phase: Phase
+    phase: VehiclePhase
 
 
 @dataclass

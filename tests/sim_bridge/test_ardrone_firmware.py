@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.link.ardrone.adapter import navdata_configs
 from groundstation.link.ardrone.at import (
     AtCommand,
     AtWriter,
@@ -37,15 +36,16 @@ from groundstation.link.ardrone.options import (
     decode_time_option,
     option_data,
 )
+from groundstation.link.ardrone.session import navdata_configs
 from groundstation.scenario import load_scenario
 from groundstation.types import HOVER, Command
-from sim_bridge import ardrone_vehicle
-from sim_bridge.ardrone_vehicle import ArdroneVehicle
+from sim_bridge.ardrone import endpoint as ardrone_endpoint
+from sim_bridge.ardrone.firmware import ArdroneVehicle
 from sim_bridge.clock import LockstepClock
 from sim_bridge.config import sim_config_from_scenario
-from sim_bridge.drone import Phase, SimDrone
+from sim_bridge.drone import SimDrone, VehiclePhase
 from sim_bridge.runner import Runner
-from tests.link.ardrone.emulator import FIG14, com_lost, in_emergency, same, scenario_file
+from tests.sim_bridge.ardrone_emulator import FIG14, com_lost, in_emergency, same, scenario_file
 from tests.sim_bridge.helpers import phase
 
 CLIENT = ("127.0.0.1", 40000)
@@ -103,7 +103,7 @@ class Firmware:
         self.configure(*navdata_configs())
         self.fly = True
         self.keepalive(5.0)
-        assert self.sim.phase is Phase.FLYING
+        assert self.sim.phase is VehiclePhase.FLYING
 
 
 @pytest.fixture
@@ -140,12 +140,12 @@ def test_take_off_is_a_rising_edge_so_a_failsafe_landing_stays_down(firmware: Fi
     assert firmware.latest().demo.control_state == ControlState.HOVERING  # type: ignore[union-attr]
     firmware.sim.land()  # a failsafe of the drone's own
     firmware.keepalive(5.0)  # the client still says "fly"
-    assert phase(firmware.sim) is Phase.LANDED
+    assert phase(firmware.sim) is VehiclePhase.LANDED
     firmware.fly = False
     firmware.keepalive(0.1)
     firmware.fly = True
     firmware.keepalive(0.1)
-    assert phase(firmware.sim) is Phase.TAKING_OFF
+    assert phase(firmware.sim) is VehiclePhase.TAKING_OFF
     counters = firmware.vehicle.counters
     assert counters.takeoffs == 2
 
@@ -155,10 +155,10 @@ def test_clearing_the_take_off_bit_lands_and_an_edge_while_landing_is_ignored(
     firmware.take_off()
     firmware.fly = False
     firmware.keepalive(0.2)
-    assert phase(firmware.sim) is Phase.LANDING
+    assert phase(firmware.sim) is VehiclePhase.LANDING
     firmware.fly = True
     firmware.keepalive(4.0)
-    assert phase(firmware.sim) is Phase.LANDED
+    assert phase(firmware.sim) is VehiclePhase.LANDED
     assert firmware.vehicle.counters.takeoff_edges_ignored == 1
 
 
@@ -170,7 +170,7 @@ def test_the_emergency_bit_toggles_on_its_rising_edge(firmware: Firmware) -> Non
     assert in_emergency(firmware.vehicle) and firmware.sim.crashed
     assert firmware.latest().state & DroneState.EMERGENCY
     firmware.keepalive(2.0)  # "fly" is ignored in emergency
-    assert phase(firmware.sim) is Phase.LANDED
+    assert phase(firmware.sim) is VehiclePhase.LANDED
     firmware.send(Ref(emergency=True))
     firmware.send(Ref())
     firmware.keepalive(0.1)
@@ -217,19 +217,19 @@ def test_a_silent_client_holds_2_s_then_hover_then_landing(firmware: Firmware) -
     cut_s = firmware.sim.time_s
     firmware.silent(1.95)
     assert same(firmware.sim.stick, forward)  # the last PCMD is held
-    assert phase(firmware.sim) is Phase.FLYING
+    assert phase(firmware.sim) is VehiclePhase.FLYING
     firmware.silent(0.1)
     assert com_lost(firmware.vehicle) and firmware.sim.stick == HOVER
     last = firmware.latest()
     assert last.state & DroneState.COM_LOST or firmware.navdata[-1][0] < cut_s + 2.0
     navdata_before = len(firmware.navdata)
     firmware.silent(0.9)
-    assert phase(firmware.sim) is Phase.FLYING  # hovering
+    assert phase(firmware.sim) is VehiclePhase.FLYING  # hovering
     assert len(firmware.navdata) == navdata_before  # the stream stopped with the link
     firmware.silent(0.2)
-    assert phase(firmware.sim) is Phase.LANDING
+    assert phase(firmware.sim) is VehiclePhase.LANDING
     firmware.silent(5.0)
-    assert phase(firmware.sim) is Phase.LANDED and not firmware.sim.crashed
+    assert phase(firmware.sim) is VehiclePhase.LANDED and not firmware.sim.crashed
     counters = firmware.vehicle.counters
     assert counters.com_lost == 1 and counters.com_lost_landings == 1
 
@@ -260,10 +260,10 @@ def test_the_sequence_rules_of_the_firmware(firmware: Firmware) -> None:
     parser = firmware.vehicle.parser
     firmware.vehicle.receive_at(b"AT*REF=0,0\r")  # npm ar-drone starts at 0
     firmware.vehicle.receive_at(b"AT*REF=7,0\rAT*REF=5,512\rAT*REF=7,512\r")
-    assert phase(firmware.sim) is Phase.LANDED  # the take-off requests were stale
+    assert phase(firmware.sim) is VehiclePhase.LANDED  # the take-off requests were stale
     assert parser.counters.stale_sequence == 2
     firmware.vehicle.receive_at(b"AT*REF=1,512\r")  # 1 always restarts the count
-    assert phase(firmware.sim) is Phase.TAKING_OFF
+    assert phase(firmware.sim) is VehiclePhase.TAKING_OFF
     assert parser.counters.accepted == 3
 
 
@@ -277,7 +277,7 @@ def test_a_nan_pcmd_is_dropped_and_counted(firmware: Firmware) -> None:
 
 def test_the_command_line_options(tmp_path: Path) -> None:
     parser = argparse.ArgumentParser()
-    ardrone_vehicle.add_arguments(parser.add_argument_group("ardrone"))
+    ardrone_endpoint.add_arguments(parser.add_argument_group("ardrone"))
     args = parser.parse_args([])
     assert (args.ardrone_port_base, args.ardrone_bind) == (5550, "127.0.0.1")
     assert parser.parse_args(["--ardrone-port-base", "0"]).ardrone_port_base == 0

@@ -1,7 +1,11 @@
-"""The mission as a pure per-tick object: `Mission.step(TickInputs) -> TickOutput`.
+"""The flight core, the per-tick state machine: `FlightCore.step(TickInputs) -> TickOutput`.
 
-Time is an argument, nothing here waits or does I/O, so the same object runs under the
+It flies the scenario's mission (`scenario.Mission`: start, goal, altitude). Time is an
+argument, nothing here waits, reads a clock or does I/O (the planner's run time is measured
+with the `plan_timer` the runtime passes; by default none), so the same object runs under the
 asyncio loop in real time and in lockstep tests, with identical results for identical inputs.
+Each step returns a frozen `TickSnapshot` of the tick beside what to do; `summary()` says how
+the flight ended. The runtime reads nothing else of it.
 
     CHECKS --fresh telemetry, frames, battery--> TAKEOFF --flying--> ALTITUDE
     ALTITUDE --at altitude, a fresh tile fix--> plan --> FOLLOW (or NO_PATH)
@@ -30,26 +34,28 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from itertools import pairwise
 
-from groundstation.bus.schema import EventKind
 from groundstation.control.follower import FollowerStatus, PathFollower
 from groundstation.control.params import ControlParams
 from groundstation.control.path import WaypointPath
 from groundstation.control.plant import PlantParams
 from groundstation.flight.estimator import Estimate, PoseEstimator
-from groundstation.flight.navigator import DesignedPath, Navigator, PathReason
-from groundstation.flight.params import RuntimeParams
+from groundstation.flight.events import EventKind, FlightEvent
+from groundstation.flight.navigator import DesignedPath, Navigator, PathReason, PlanTimer, no_timer
+from groundstation.flight.params import FlightParams
 from groundstation.flight.safety import Action, Geofence, SafetySupervisor, Verdict
 from groundstation.flight.tick_io import (
     AIRBORNE,
     ActionResult,
     FixReport,
-    MissionEvent,
+    FlightSummary,
+    ObstacleUpdate,
     Phase,
     Request,
     TickInputs,
     TickOutput,
+    TickSnapshot,
 )
-from groundstation.planning import PlannerParams
+from groundstation.planning.params import PlannerParams
 from groundstation.scenario import Scenario
 from groundstation.types import (
     HOVER,
@@ -68,8 +74,8 @@ _NAN_XY = (math.nan, math.nan)
 
 
 @dataclass(slots=True)
-class MissionCounters:
-    """What the mission dropped or replaced (the reliability plan's "drop and count")."""
+class FlightCounters:
+    """What the core dropped or replaced (the reliability plan's "drop and count")."""
 
     telemetry_used: int = 0
     telemetry_rejected: int = 0  # non-finite values
@@ -84,22 +90,23 @@ class MissionCounters:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-class Mission:
+class FlightCore:
     """One flight of one scenario. Call `step` once per control tick."""
 
-    def __init__(self, scenario: Scenario, params: RuntimeParams, control: ControlParams,
-                 plant: PlantParams, planner: PlannerParams, *, start_s: float) -> None:
+    def __init__(self, scenario: Scenario, params: FlightParams, control: ControlParams,
+                 plant: PlantParams, planner: PlannerParams, *, start_s: float,
+                 plan_timer: PlanTimer = no_timer) -> None:
         self.scenario = scenario
         self.params = params
         self.control = control
         self.plant = plant
         self.start_s = start_s
         self.estimator = PoseEstimator(params.estimator)
-        self.navigator = Navigator(scenario, planner, params.obstacle_map)
+        self.navigator = Navigator(scenario, planner, params.obstacle_map, plan_timer=plan_timer)
         room, margin = scenario.room, params.safety.geofence_margin_m
         self.fence = Geofence(room.x_min_m + margin, room.x_max_m - margin,
                               room.y_min_m + margin, room.y_max_m - margin)
-        self.counters = MissionCounters()
+        self.counters = FlightCounters()
         self.phase = Phase.CHECKS
         self.outcome: str | None = None  # how the mission ended (set once)
         self.reached = False  # arrived at the current goal
@@ -111,7 +118,9 @@ class Mission:
         self.takeoff_s: float | None = None
         self.landed_s: float | None = None
         self._phase_since_s = start_s
-        self._events: list[MissionEvent] = []
+        self._events: list[FlightEvent] = []
+        self._estimate: Estimate | None = None  # at this tick's time, once fixes are in
+        self._obstacle_revision = 0
         self._request: Request | None = None
         self._path_changed = False
         self._obstacles_changed = False
@@ -129,11 +138,13 @@ class Mission:
         self._link(inputs.link_connected, now)
         self._absorb_telemetry(inputs)
         newest_fix_s = self._absorb_fixes(inputs.fixes)
+        # The estimator changes only with telemetry and fixes: one estimate serves the tick.
+        self._estimate = self.estimator.estimate(now)
         for result in inputs.actions:
             self._on_action(result, now)
         for operator in inputs.commands:
             self._on_operator(operator, now)
-        self._absorb_ranges(inputs, now)
+        self._absorb_ranges(inputs)
         command = self._act(inputs, now)
         if command is not None and not command.is_finite():
             self.counters.nan_commands += 1
@@ -143,10 +154,9 @@ class Mission:
             request=self._request,
             events=tuple(self._events),
             path_changed=self._path_changed,
-            obstacles_changed=self._obstacles_changed,
-            record=self._record(now, command, inputs),
             newest_fix_capture_s=newest_fix_s,
             done=self._done,
+            snapshot=self._snapshot(now, inputs),
         )
 
     def goal_problem(self, goal: OperatorGoal) -> str | None:
@@ -167,6 +177,18 @@ class Mission:
     def replans(self) -> int:
         """Re-plans for sensed obstacles so far."""
         return sum(1 for p in self.navigator.paths if p.reason == "replan")
+
+    def summary(self) -> FlightSummary:
+        """How the flight stands (at its end: how it ended)."""
+        return FlightSummary(
+            start_s=self.start_s, outcome=self.outcome, reached=self.reached, phase=self.phase,
+            replans=self.replans, takeoff_t_s=self._since_start(self.takeoff_s),
+            landed_t_s=self._since_start(self.landed_s), counters=self.counters.as_dict(),
+            estimator_rejected=self.estimator.rejected,
+            map_hits_ignored=self.navigator.obstacle_map.ignored)
+
+    def _since_start(self, time_s: float | None) -> float | None:
+        return None if time_s is None else time_s - self.start_s
 
     # ---- inputs ---------------------------------------------------------------------------
 
@@ -208,9 +230,9 @@ class Mission:
                 self.supervisor.observe_fix(report.capture_time_s, ok)
         return newest
 
-    def _absorb_ranges(self, inputs: TickInputs, now: float) -> None:
+    def _absorb_ranges(self, inputs: TickInputs) -> None:
         sensing = self.phase in (Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH)
-        estimate = self.estimator.estimate(now)
+        estimate = self._estimate
         for sweep in inputs.ranges:
             pose = self.estimator.pose_at(sweep.time_s)
             if not sensing or estimate is None or not estimate.fresh or pose is None:
@@ -273,7 +295,7 @@ class Mission:
                 self._enter(Phase.LANDING, now, "aborted by the operator: motors stopped")
             elif self.phase not in (Phase.LANDING, Phase.LANDED, Phase.ABORT):
                 self.outcome = "aborted"
-                self._hold_position(now)
+                self._hold_position()
                 self._enter(Phase.ABORT, now, "aborted by the operator: hovering, then landing")
 
     # ---- the phases -----------------------------------------------------------------------
@@ -293,7 +315,7 @@ class Mission:
             return HOVER  # the autopilot flies these; zero sticks keep its watchdog fed
         if phase is Phase.LANDED:
             return None
-        return self._fly(now)
+        return self._supervised_command(now)
 
     def _vehicle_on_its_own(self, now: float) -> None:
         """The vehicle's own failsafe (link loss, battery) lands it: follow it, and end the
@@ -334,10 +356,10 @@ class Mission:
             self._event(now, "failsafe", "pre-flight checks failed: " + ", ".join(problems))
             self._finish(now, "checks failed: " + ", ".join(problems), "checks_failed")
 
-    def _fly(self, now: float) -> Command:
+    def _supervised_command(self, now: float) -> Command:
         """ALTITUDE, FOLLOW, HOVER, NO_PATH, ABORT: the follower under the safety supervisor."""
         m = self.params.mission
-        estimate = self.estimator.estimate(now)
+        estimate = self._estimate
         if self.phase is Phase.FOLLOW and self._obstacles_changed and self.status is not None \
                 and self.navigator.blocked(self.status.previous_waypoint):
             self._plan(now, "replan")
@@ -434,7 +456,7 @@ class Mission:
         self.status = None
 
     def _plan(self, now: float, reason: PathReason) -> None:
-        estimate = self.estimator.estimate(now)
+        estimate = self._estimate
         if estimate is None or not estimate.fresh:
             self._no_path(now, "no fresh pose to plan from")
             return
@@ -470,12 +492,12 @@ class Mission:
     def _no_path(self, now: float, why: str) -> None:
         self._event(now, "failsafe", f"NO_PATH: {why}: hovering")
         if self.phase is not Phase.NO_PATH:
-            self._hold_position(now)
+            self._hold_position()
             self._enter(Phase.NO_PATH, now, f"no path ({why})")
 
-    def _hold_position(self, now: float) -> None:
+    def _hold_position(self) -> None:
         """Hold where the drone is (where the estimate says; the current hold without one)."""
-        estimate = self.estimator.estimate(now)
+        estimate = self._estimate
         if estimate is not None and estimate.fresh:
             self._hold((estimate.x_m, estimate.y_m))
         self._path_length_m = 0.0
@@ -504,53 +526,27 @@ class Mission:
 
     def _event(self, now: float, kind: EventKind, message: str,
                details: Mapping[str, object] | None = None) -> None:
-        self._events.append(MissionEvent(now - self.start_s, kind, message, dict(details or {})))
+        self._events.append(FlightEvent(now - self.start_s, kind, message, dict(details or {})))
 
     def _telemetry_stale_s(self) -> float:
         s = self.params.safety
         return s.telemetry_stale_periods / s.telemetry_rate_hz
 
-    # ---- the record -----------------------------------------------------------------------
+    # ---- the snapshot ---------------------------------------------------------------------
 
-    def _record(self, now: float, command: Command | None, inputs: TickInputs,
-                ) -> dict[str, object]:
-        estimate = self.estimator.estimate(now)
-        sample = self.telemetry
-        status = self.status if self.phase in (Phase.FOLLOW, Phase.HOVER) else None
-        path = self.navigator.path
-        return {
-            "kind": "tick",
-            "t_s": now - self.start_s,
-            "phase": self.phase.value,
-            "action": self.verdict.action.name.lower(),
-            "reasons": list(self.verdict.reasons),
-            "telemetry": None if sample is None else {
-                "age_s": now - sample.time_s, "altitude_m": sample.altitude_m,
-                "roll_rad": sample.roll_rad, "pitch_rad": sample.pitch_rad,
-                "yaw_rad": sample.yaw_rad, "vx_body_mps": sample.vx_body_mps,
-                "vy_body_mps": sample.vy_body_mps, "vz_mps": sample.vz_mps,
-                "battery_pct": sample.battery_pct, "flight_state": sample.flight_state.value,
-                "samples": len(inputs.telemetry)},
-            "fixes": [None if r.fix is None else {
-                "capture_t_s": r.capture_time_s - self.start_s, "x_m": r.fix.x_m,
-                "y_m": r.fix.y_m, "yaw_rad": r.fix.yaw_rad, "quality": r.fix.quality,
-                "tiles": r.fix.tiles_seen, "compute_ms": r.compute_ms} for r in inputs.fixes],
-            "ranges": len(inputs.ranges),
-            "estimate": None if estimate is None else {
-                "x_m": estimate.x_m, "y_m": estimate.y_m, "yaw_rad": estimate.yaw_rad,
-                "vx_mps": estimate.vx_mps, "vy_mps": estimate.vy_mps,
-                "sigma_m": estimate.sigma_m, "fix_age_s": estimate.fix_age_s,
-                "fresh": estimate.fresh},
-            "path_revision": path.revision if path is not None else 0,
-            "goal": list(self.navigator.goal),
-            "follower": None if status is None else {
-                "path_error_m": status.path_error_m, "progress": status.progress,
-                "distance_to_goal_m": status.distance_to_goal_m,
-                "reference_xy_m": list(status.reference_xy_m), "arrived": status.arrived},
-            "command": None if command is None else [command.forward, command.left, command.up,
-                                                     command.yaw_ccw],
-            "request": self._request,
-        }
+    def _snapshot(self, now: float, inputs: TickInputs) -> TickSnapshot:
+        navigator = self.navigator
+        obstacles = None
+        if self._obstacles_changed:
+            self._obstacle_revision += 1
+            obstacles = ObstacleUpdate(self._obstacle_revision, navigator.known, navigator.sensed)
+        return TickSnapshot(
+            now_s=now, start_s=self.start_s, phase=self.phase, verdict=self.verdict,
+            telemetry=self.telemetry, telemetry_samples=len(inputs.telemetry),
+            fixes=tuple(inputs.fixes), ranges=len(inputs.ranges), estimate=self._estimate,
+            path=navigator.path, goal=navigator.goal,
+            follower=self.status if self.phase in (Phase.FOLLOW, Phase.HOVER) else None,
+            obstacles=obstacles)
 
 
 def _length_m(waypoints: tuple[tuple[float, float], ...]) -> float:

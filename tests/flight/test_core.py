@@ -11,10 +11,11 @@ import pytest
 
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
-from groundstation.flight.mission import Mission
-from groundstation.flight.params import MissionParams, RuntimeParams
+from groundstation.flight.core import FlightCore
+from groundstation.flight.params import MissionParams
 from groundstation.flight.tick_io import ActionResult, FixReport, Phase, TickInputs, TickOutput
-from groundstation.localization.localizer import Fix
+from groundstation.localization.fix import Fix
+from groundstation.runtime.params import RuntimeParams
 from groundstation.scenario import Scenario, load_scenario
 from groundstation.types import (
     Command,
@@ -25,7 +26,7 @@ from groundstation.types import (
     OperatorLand,
     Telemetry,
 )
-from tests.conftest import CONFIGS
+from tests.support.paths import CONFIGS
 
 TICK_S = 1 / 15
 
@@ -34,10 +35,10 @@ def scenario() -> Scenario:
     return load_scenario(CONFIGS / "fig14_room.toml")
 
 
-def mission(**changes: Any) -> Mission:
+def mission(**changes: Any) -> FlightCore:
     params = RuntimeParams(mission=replace(MissionParams(), **changes))
     room = scenario()
-    return Mission(room, params, ControlParams(), PlantParams(), room.planner, start_s=100.0)
+    return FlightCore(room, params, ControlParams(), PlantParams(), room.planner, start_s=100.0)
 
 
 def sample(t_s: float, *, altitude_m: float = 0.0, state: FlightState = FlightState.LANDED,
@@ -52,7 +53,7 @@ def fix_at(t_s: float, x_m: float = 0.5, y_m: float = 0.5) -> FixReport:
     return FixReport(t_s, 0, Fix(x_m, y_m, 0.0, 1.2, 0.9, (1, 1), 1), 1.0)
 
 
-def step(m: Mission, t_s: float, *, flying: bool, frames: int = 10, fix: bool = True,
+def step(m: FlightCore, t_s: float, *, flying: bool, frames: int = 10, fix: bool = True,
          commands: tuple[OperatorCommand, ...] = (),
          actions: tuple[ActionResult, ...] = ()) -> TickOutput:
     state = FlightState.FLYING if flying else FlightState.LANDED
@@ -62,7 +63,7 @@ def step(m: Mission, t_s: float, *, flying: bool, frames: int = 10, fix: bool = 
                              actions=actions, frames_received=frames))
 
 
-def airborne(m: Mission) -> float:
+def airborne(m: FlightCore) -> float:
     """Checks, take-off, altitude: returns the time of the first FOLLOW tick."""
     out = step(m, 100.0, flying=False)
     assert out.request == "takeoff" and m.phase is Phase.TAKEOFF and out.command is None
@@ -73,7 +74,7 @@ def airborne(m: Mission) -> float:
     return 100.0 + 2 * TICK_S
 
 
-def phase_of(m: Mission) -> Phase:
+def phase_of(m: FlightCore) -> Phase:
     """Read through a function: mypy would keep `m.phase` narrowed across `step`."""
     return m.phase
 

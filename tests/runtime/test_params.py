@@ -9,7 +9,7 @@ import pytest
 
 from groundstation.config import build, read_toml
 from groundstation.errors import ConfigError
-from groundstation.flight.params import RuntimeParams
+from groundstation.runtime.params import RuntimeParams
 from groundstation.runtime.setup import load_setup
 
 ROOM = """name = "box"

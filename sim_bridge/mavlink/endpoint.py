@@ -1,0 +1,105 @@
+"""The MAVLink vehicle on a UDP port, and the command line's `--protocol mavlink` entry.
+
+`open_mavlink` binds one `UdpSocket` and serves a `MavlinkVehicle` (the firmware's rules,
+`sim_bridge.mavlink.firmware`) there; `UdpEndpoint` is what the runner schedules, describes
+and counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from sim_bridge.drone import SimDrone
+from sim_bridge.mavlink.firmware import MavlinkVehicle
+from sim_bridge.protocols import Address, VideoStream, add_bind_argument, parse_address
+from sim_bridge.runner import Runner
+from sim_bridge.udp import UdpSocket, bind_udp
+
+
+@dataclass
+class UdpEndpoint:
+    """A `MavlinkVehicle` on a bound UDP socket."""
+
+    vehicle: MavlinkVehicle
+    socket: UdpSocket
+
+    @property
+    def address(self) -> Address:
+        return self.socket.address
+
+    def next_due_s(self) -> float:
+        return self.vehicle.next_due_s()
+
+    def pump(self, t_s: float) -> None:
+        self.vehicle.pump(t_s)
+
+    def describe(self) -> list[str]:
+        host, port = self.address
+        gcs = self.vehicle.gcs
+        to = f", telemetry to {gcs[0]}:{gcs[1]}" if gcs is not None else ""
+        return [
+            f"mavlink: udp {host}:{port}, system {self.vehicle.system_id} "
+            f"component {self.vehicle.component_id}{to}"
+        ]
+
+    def counters(self) -> dict[str, int]:
+        return {**self.vehicle.counters_dict(), "tx_send_errors": self.socket.errors}
+
+    def close(self) -> None:
+        self.socket.close()
+
+
+async def open_mavlink(
+    sim: SimDrone,
+    *,
+    bind: Address,
+    gcs: Address | None,
+    now: Callable[[], float],
+    video: VideoStream | None = None,
+) -> UdpEndpoint:
+    """Bind `bind` (port 0: any free one) and serve the vehicle there. OSError if busy."""
+    socket = await bind_udp(*bind)
+    vehicle = MavlinkVehicle(sim, send=socket.send, now=now, gcs=gcs, video=video)
+    socket.receive_with(vehicle.receive_datagram)
+    return UdpEndpoint(vehicle, socket)
+
+
+# ----- the command line's protocol entry (see sim_bridge.protocols) ------------------------
+
+HELP = "a MAVLink 2 vehicle over UDP (pymavlink's common dialect)"
+MJPEG_CAMERA = True  # the camera is advertised by VIDEO_STREAM_INFORMATION, served over HTTP
+DEFAULT_VEHICLE_PORT = 14555
+DEFAULT_GCS = ("127.0.0.1", 14550)
+
+
+def add_arguments(group: argparse._ArgumentGroup) -> None:
+    group.add_argument(
+        "--mavlink-port",
+        type=int,
+        default=DEFAULT_VEHICLE_PORT,
+        metavar="PORT",
+        help=f"UDP port the vehicle listens on (default {DEFAULT_VEHICLE_PORT}; 0: any free)",
+    )
+    add_bind_argument(group, "mavlink", "the vehicle")
+    group.add_argument(
+        "--mavlink-gcs",
+        type=parse_address,
+        default=DEFAULT_GCS,
+        metavar="HOST:PORT",
+        help="ground-station address telemetry is sent to (default 127.0.0.1:14550); "
+        "every peer that talks to the vehicle gets it too",
+    )
+
+
+async def open_endpoint(
+    args: argparse.Namespace, sim: SimDrone, runner: Runner, video: VideoStream | None
+) -> UdpEndpoint:
+    return await open_mavlink(
+        sim,
+        bind=(args.mavlink_bind, args.mavlink_port),
+        gcs=args.mavlink_gcs,
+        now=runner.sync,
+        video=video,
+    )
