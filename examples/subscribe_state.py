@@ -4,7 +4,9 @@
     python examples/subscribe_state.py --goal 3.0 2.5        # and send a goal first
 
 Prints one line per `groundstation/<vehicle>/state` message (15 per second while flying)
-until Ctrl-C. The payloads are described in docs/zenoh-schema.md.
+until Ctrl-C. Reading the state needs no credential; a goal is a command, signed with the
+operator key ($XDG_CONFIG_HOME/groundstation/operator.key, made on first use) as
+docs/zenoh-schema.md describes, and the ground station's reply is printed.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import sys
 import time
 
 import zenoh
+
+from groundstation.bus import credential
 
 
 def session(endpoint: str) -> zenoh.Session:
@@ -37,9 +41,13 @@ def on_state(sample: zenoh.Sample) -> None:
 
 
 def send_goal(s: zenoh.Session, vehicle: str, x_m: float, y_m: float) -> None:
-    payload = json.dumps({"schema": "groundstation.cmd.goal/1", "x_m": x_m, "y_m": y_m,
-                          "request_id": "example"})
-    for reply in s.get(f"groundstation/{vehicle}/cmd/goal", payload=payload, timeout=3.0):
+    key_expr = f"groundstation/{vehicle}/cmd/goal"
+    goal = {"schema": "groundstation.cmd.goal/1", "x_m": x_m, "y_m": y_m,
+            "request_id": "example"}
+    key = credential.load_or_create_key(credential.default_key_path())
+    # The signature covers the key expression, the goal, a timestamp and a nonce.
+    payload = json.dumps(credential.sign(key, key_expr, goal, unix_time_s=time.time()))
+    for reply in s.get(key_expr, payload=payload, timeout=3.0):
         if reply.ok is not None:
             answer = json.loads(reply.ok.payload.to_bytes())
             verdict = "accepted" if answer["accepted"] else f"rejected: {answer['reason']}"

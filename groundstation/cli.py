@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from types import ModuleType
 
 from groundstation import __version__
+from groundstation.cli_args import OneLineParser
 from groundstation.errors import GroundstationError
 
 # The explicit registry of sub-commands: name -> module.
@@ -25,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "tune": "groundstation.commands.tune",
     "fly": "groundstation.commands.fly",
     "watch": "groundstation.commands.watch",
+    "cmd": "groundstation.commands.cmd",
     "replay": "groundstation.commands.replay",
 }
 
@@ -32,7 +34,7 @@ EXIT_BAD_INPUT = 2
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="groundstation",
         description="Fly a low-cost quadrotor through a room of known and unknown obstacles.",
     )
@@ -49,7 +51,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser, modules = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a bad argument (one line, 2), --help or --version (0)
+        return int(exc.code or 0)
     try:
         code: int = modules[args.command].run(args)
     except GroundstationError as exc:

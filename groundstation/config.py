@@ -4,13 +4,17 @@ Every parameter of the project lives in a frozen dataclass whose field defaults 
 documented defaults (mirrored in `configs/default.toml`, which a test keeps in step). `build`
 turns one TOML table into such a dataclass and rejects, with the file, the table and the key
 named, an unknown key, a missing required key, a wrong type, a non-finite number, or a value
-the dataclass's own `__post_init__` refuses (by raising `FieldError`).
+the dataclass's own `__post_init__` refuses (by raising `FieldError`). `read_config` reads a
+`--config` file, whose top-level tables are those of `configs/default.toml` and no other.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import errno
 import math
+import os
+import stat
 import tomllib
 import types
 import typing
@@ -21,6 +25,9 @@ from typing import Any, TypeVar
 from groundstation.errors import ConfigError
 
 T = TypeVar("T")
+
+CONFIG_TABLES = ("planner", "localization", "control", "plant", "runtime")
+"""The tables a `--config` file may have: those of configs/default.toml."""
 
 
 class FieldError(ValueError):
@@ -38,11 +45,20 @@ def require(condition: bool, key: str, problem: str) -> None:
         raise FieldError(key, problem)
 
 
+def read_regular_file(path: Path) -> bytes:
+    """The bytes of a regular file; an `OSError` for anything else (a device such as
+    /dev/full or /dev/zero would be read forever)."""
+    with path.open("rb") as file:
+        if not stat.S_ISREG(os.fstat(file.fileno()).st_mode):
+            raise OSError(errno.EINVAL, "not a regular file")
+        return file.read()
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file, turning every way it can fail into a `ConfigError` naming the file."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = read_regular_file(path)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
     try:
@@ -51,6 +67,17 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+
+
+def read_config(path: str | Path) -> dict[str, Any]:
+    """A `--config` file, every top-level key one of `CONFIG_TABLES` (a misspelt or foreign
+    table would otherwise be ignored without a word)."""
+    document = read_toml(path)
+    unknown = sorted(set(document) - set(CONFIG_TABLES))
+    if unknown:
+        raise ConfigError(f"{path}: unknown table [{unknown[0]}] (a config has "
+                          f"{', '.join(f'[{t}]' for t in CONFIG_TABLES)})")
+    return document
 
 
 def build(

@@ -135,10 +135,11 @@ class Bus(AsyncResource, Protocol):
         ...
 
     def serve_commands(self, vehicle: str, check_goal: GoalCheck | None = None) -> CommandInbox:
-        """Answer the command keys of `vehicle` (goal, land, abort) from now on.
+        """Answer the command keys of `vehicle` (goal, land, abort, kill) from now on.
 
-        Each request gets a reply at once: accepted (queued for the runtime) or rejected with
-        the reason (malformed payload, `check_goal`'s verdict, queue full).
+        Each request gets a reply at once: accepted (queued for the runtime), rejected with
+        the reason (malformed payload, no valid operator signature, `check_goal`'s verdict,
+        queue full) or rate limited.
         """
         ...
 

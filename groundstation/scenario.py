@@ -3,7 +3,10 @@
 The stable TOML format is described in docs/scenario-format.md. `load_scenario` reads one
 file and rejects anything malformed with a `ConfigError` naming the file, the key and the
 problem: unknown or missing keys, wrong types, non-positive sizes, an empty room, a start or
-goal outside the room or closer than the safety margin to an obstacle or a wall.
+goal outside the room or closer than the safety margin to an obstacle or a wall. Sizes are
+bounded as an indoor flight's are (a room's side and an obstacle's up to `MAX_SIZE_M`,
+coordinates within `MAX_COORDINATE_M`, the altitude up to `MAX_ALTITUDE_M`), so that a typo
+(1e9 m) is an error and never a grid of 74 GiB.
 
 Tables that belong to other components (`[sim]`, `[localization]`, `[control]`,
 `[runtime]`) are kept raw in `Scenario.tables`; those components validate them.
@@ -18,7 +21,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from groundstation.config import build, read_toml, require
+from groundstation.config import build, read_config, read_toml, require
 from groundstation.errors import ConfigError
 from groundstation.planning.geometry import Point
 from groundstation.planning.params import PlannerParams
@@ -26,6 +29,19 @@ from groundstation.planning.params import PlannerParams
 # Top-level tables of a scenario that other components read and validate.
 FOREIGN_TABLES = ("sim", "localization", "control", "plant", "runtime")
 _OWN_KEYS = ("name", "room", "mission", "sensing", "obstacles", "planner")
+MAX_SIZE_M = 100.0  # a room's side, an obstacle's width or depth, the sensing range
+MAX_COORDINATE_M = 1000.0  # how far from the room frame's origin anything may be
+MAX_ALTITUDE_M = 10.0  # an indoor flight's altitude
+
+
+def _require_coordinates(**values: float) -> None:
+    for key, value in values.items():  # NaN is the loader's to refuse (config.build)
+        require(not abs(value) > MAX_COORDINATE_M, key,
+                f"must be within +-{MAX_COORDINATE_M:g} m")
+
+
+def _require_size(key: str, value: float) -> None:
+    require(0 < value <= MAX_SIZE_M, key, f"must be positive and at most {MAX_SIZE_M:g} m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,8 +54,12 @@ class Room:
     y_max_m: float
 
     def __post_init__(self) -> None:
+        _require_coordinates(x_min_m=self.x_min_m, x_max_m=self.x_max_m,
+                             y_min_m=self.y_min_m, y_max_m=self.y_max_m)
         require(self.x_max_m > self.x_min_m, "x_max_m", "must be greater than x_min_m")
         require(self.y_max_m > self.y_min_m, "y_max_m", "must be greater than y_min_m")
+        _require_size("x_max_m", self.x_max_m - self.x_min_m)
+        _require_size("y_max_m", self.y_max_m - self.y_min_m)
 
     def contains(self, point: Point) -> bool:
         return (self.x_min_m <= point[0] <= self.x_max_m
@@ -57,8 +77,9 @@ class Obstacle:
     known: bool = True
 
     def __post_init__(self) -> None:
-        require(self.width_m > 0, "width_m", "must be positive")
-        require(self.depth_m > 0, "depth_m", "must be positive")
+        _require_coordinates(x_m=self.x_m, y_m=self.y_m)
+        _require_size("width_m", self.width_m)
+        _require_size("depth_m", self.depth_m)
 
     def distance_m(self, point: Point) -> float:
         """Euclidean distance from `point` to this box (0 inside)."""
@@ -76,7 +97,8 @@ class Mission:
     altitude_m: float = 1.2
 
     def __post_init__(self) -> None:
-        require(self.altitude_m > 0, "altitude_m", "must be positive")
+        require(0 < self.altitude_m <= MAX_ALTITUDE_M, "altitude_m",
+                f"must be positive and at most {MAX_ALTITUDE_M:g} m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,7 +108,7 @@ class Sensing:
     range_m: float = 1.0
 
     def __post_init__(self) -> None:
-        require(self.range_m > 0, "range_m", "must be positive")
+        _require_size("range_m", self.range_m)
 
 
 @dataclass(frozen=True)
@@ -119,7 +141,7 @@ class Scenario:
 def load_planner_defaults(path: str | Path, base: PlannerParams | None = None) -> PlannerParams:
     """The `[planner]` table of a config file on top of `base` (other tables are ignored)."""
     source = str(path)
-    table = read_toml(path).get("planner", {})
+    table = read_config(path).get("planner", {})
     return build(PlannerParams, table, source=source, where="planner", base=base)
 
 

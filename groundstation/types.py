@@ -162,10 +162,18 @@ class OperatorLand:
 
 @dataclass(frozen=True, slots=True)
 class OperatorAbort:
-    """An operator aborts the mission: stop moving, hover, then land."""
+    """An operator aborts the mission: stop moving now, hold position, then land."""
 
     vehicle: str
     request_id: str = ""
 
 
-OperatorCommand = OperatorGoal | OperatorLand | OperatorAbort
+@dataclass(frozen=True, slots=True)
+class OperatorKill:
+    """An operator terminates the flight: the motors stop, in the air too (confirmed)."""
+
+    vehicle: str
+    request_id: str = ""
+
+
+OperatorCommand = OperatorGoal | OperatorLand | OperatorAbort | OperatorKill

@@ -23,6 +23,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from groundstation.cli_args import OneLineParser, port_number, zenoh_endpoint
 from groundstation.errors import GroundstationError, InputError
 from groundstation.scenario import Scenario, load_scenario
 from sim_bridge.camera_server import MjpegServer
@@ -45,7 +46,7 @@ _LISTEN_ERRNOS = (errno.EADDRINUSE, errno.EADDRNOTAVAIL, errno.EACCES)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m sim_bridge",
         description="A simulated quadrotor (eq. 1 dynamics, rendered bottom camera, range "
         "sensor, failsafes) that speaks a drone protocol on 127.0.0.1 and is scored on the "
@@ -88,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--camera-port",
-        type=int,
+        type=port_number,
         default=DEFAULT_CAMERA_PORT,
         metavar="PORT",
         help=f"HTTP port of the MJPEG bottom camera (default {DEFAULT_CAMERA_PORT}; 0: any free)",
@@ -96,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-camera", action="store_true", help="serve no camera")
     parser.add_argument(
         "--zenoh-listen",
+        type=zenoh_endpoint,
         action="append",
         default=[],
         metavar="ENDPOINT",
@@ -104,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--zenoh-connect",
+        type=zenoh_endpoint,
         action="append",
         default=[],
         metavar="ENDPOINT",

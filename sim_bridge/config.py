@@ -238,6 +238,7 @@ class MavlinkParams:
     extended_sys_state_rate_hz: float = 1.0
     video_stream_information_rate_hz: float = 1.0
     peer_timeout_s: float = 10.0  # a ground station silent this long stops getting telemetry
+    gcs_system_id: int = 255  # ArduPilot's SYSID_MYGCS: the only sender obeyed
 
     def __post_init__(self) -> None:
         for name in (
@@ -251,6 +252,7 @@ class MavlinkParams:
         ):
             require(0 <= getattr(self, name) <= 200, name, "must be in [0, 200]")
         _positive(self.peer_timeout_s, "peer_timeout_s")
+        require(1 <= self.gcs_system_id <= 255, "gcs_system_id", "must be in 1..255")
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import Protocol
 
+from groundstation.cli_args import ipv4_address
 from groundstation.localization.camera import CameraModel
 
 PROTOCOLS: dict[str, str] = {
@@ -75,14 +76,19 @@ def add_bind_argument(group: argparse._ArgumentGroup, protocol: str, listener: s
     group.add_argument(
         f"--{protocol}-bind",
         default="127.0.0.1",
+        type=ipv4_address,
         metavar="HOST",
         help=f"address {listener} listens on (default 127.0.0.1)",
     )
 
 
 def parse_address(text: str) -> Address:
-    """`HOST:PORT` as an argparse type."""
+    """`HOST:PORT` of a peer as an argparse type: a host name, or a valid IPv4 address when
+    it is written as one, and a port in 1..65535 (nothing can be sent to port 0)."""
     host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT with a port in 1..65535, "
+                                         f"got {text!r}")
+    if host.replace(".", "").isdigit():
+        ipv4_address(host)
     return host, int(port)

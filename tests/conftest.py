@@ -9,6 +9,15 @@ import pytest
 from tests.support.paths import CONFIGS
 
 
+@pytest.fixture(autouse=True)
+def operator_key_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Every test (and every program it starts) keeps its operator key under tmp_path,
+    never in the user's ~/.config."""
+    home = tmp_path / "xdg-config"
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(home))
+    return home
+
+
 @pytest.fixture
 def configs_dir() -> Path:
     return CONFIGS

@@ -8,8 +8,9 @@ from typing import Literal
 
 import pytest
 
-from groundstation.config import build, read_toml, require
+from groundstation.config import CONFIG_TABLES, build, read_config, read_toml, require
 from groundstation.errors import ConfigError
+from tests.support.paths import CONFIGS
 
 
 @dataclass(frozen=True)
@@ -93,3 +94,16 @@ def test_a_sub_table_overrides_only_its_keys_on_the_current_value() -> None:
     base = Outer(inner=Inner(gain=7.0))
     assert build(Outer, {"other": {"gain": 1}}, source="f.toml", where="t", base=base) == Outer(
         inner=Inner(gain=7.0), other=Inner(gain=1.0))
+
+
+def test_a_config_has_the_default_configs_tables_and_no_other(tmp_path: Path) -> None:
+    assert set(read_config(CONFIGS / "default.toml")) == set(CONFIG_TABLES)
+    path = tmp_path / "typo.toml"
+    path.write_text("[bogus]\nx = 1\n")  # was ignored without a word (issue 11, finding 10)
+    with pytest.raises(ConfigError, match=r"typo\.toml: unknown table \[bogus\]"):
+        read_config(path)
+
+
+def test_a_device_is_not_read_forever() -> None:
+    with pytest.raises(ConfigError, match="/dev/full: cannot read: not a regular file"):
+        read_toml("/dev/full")  # read zeros until memory ran out before

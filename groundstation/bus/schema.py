@@ -21,7 +21,13 @@ from typing import TYPE_CHECKING, Literal
 from groundstation.errors import InputError
 from groundstation.flight.events import EventKind
 from groundstation.ports import JsonObject
-from groundstation.types import OperatorAbort, OperatorCommand, OperatorGoal, OperatorLand
+from groundstation.types import (
+    OperatorAbort,
+    OperatorCommand,
+    OperatorGoal,
+    OperatorKill,
+    OperatorLand,
+)
 
 if TYPE_CHECKING:  # types only: building payloads loads neither the flight core nor numpy
     from groundstation.flight.tick_io import TickSnapshot
@@ -37,13 +43,16 @@ COMMAND_SCHEMAS = {
     "goal": "groundstation.cmd.goal/1",
     "land": "groundstation.cmd.land/1",
     "abort": "groundstation.cmd.abort/1",
+    "kill": "groundstation.cmd.kill/1",
 }
 
 Topic = Literal["state", "path", "obstacles", "events"]
-CommandKind = Literal["goal", "land", "abort"]
-COMMAND_KINDS: tuple[CommandKind, ...] = ("goal", "land", "abort")
+CommandKind = Literal["goal", "land", "abort", "kill"]
+COMMAND_KINDS: tuple[CommandKind, ...] = ("goal", "land", "abort", "kill")
+KILL_CONFIRMATION = "kill"  # `"confirm": "kill"`: stopping the motors in the air is never a typo
 
 MAX_COMMAND_BYTES = 4096
+MAX_JSON_DEPTH = 4  # a command is an object holding `auth`: two levels; nothing needs more
 MAX_REQUEST_ID_CHARS = 64
 _VEHICLE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
@@ -223,9 +232,10 @@ class Rejection:
 
 
 _FIELDS: dict[CommandKind, frozenset[str]] = {
-    "goal": frozenset({"schema", "x_m", "y_m", "request_id"}),
-    "land": frozenset({"schema", "request_id"}),
-    "abort": frozenset({"schema", "request_id"}),
+    "goal": frozenset({"schema", "x_m", "y_m", "request_id", "auth"}),
+    "land": frozenset({"schema", "request_id", "auth"}),
+    "abort": frozenset({"schema", "request_id", "auth"}),
+    "kill": frozenset({"schema", "confirm", "request_id", "auth"}),
 }
 
 
@@ -233,28 +243,76 @@ def _no_constants(name: str) -> object:
     raise ValueError(f"{name} is not allowed")
 
 
-def parse_command(kind: CommandKind, vehicle: str, payload: bytes | None,
-                  ) -> OperatorCommand | Rejection:
-    """Validate one command query's payload.
+def _nesting_depth_over(text: str, limit: int) -> bool:
+    """True when brackets outside strings nest deeper than `limit` (a linear scan, so the
+    JSON parser never recurses on a hostile payload)."""
+    if text.count("[") + text.count("{") <= limit:  # the usual command: no scan needed
+        return False
+    depth, in_string, escaped = 0, False, False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "[{":
+            depth += 1
+            if depth > limit:
+                return True
+        elif char in "]}":
+            depth -= 1
+    return False
 
-    `land` and `abort` may come without a payload; `goal` needs
-    `{"schema": "groundstation.cmd.goal/1", "x_m": ..., "y_m": ...}`.
-    """
+
+def decode_command(payload: bytes | None) -> dict[str, object] | Rejection:
+    """A command query's payload as a JSON object (`{}` for none); size and nesting depth
+    are checked before parsing."""
     if not payload:
-        if kind == "goal":
-            return Rejection(f"a goal needs a payload: {{\"schema\": "
-                             f"\"{COMMAND_SCHEMAS['goal']}\", \"x_m\": ..., \"y_m\": ...}}")
-        return OperatorLand(vehicle) if kind == "land" else OperatorAbort(vehicle)
+        return {}
     if len(payload) > MAX_COMMAND_BYTES:
         return Rejection(f"payload of {len(payload)} bytes (at most {MAX_COMMAND_BYTES})")
     try:
-        data = json.loads(payload.decode("utf-8"), parse_constant=_no_constants)
+        text = payload.decode("utf-8")
     except UnicodeDecodeError:
         return Rejection("payload is not UTF-8 text")
+    if _nesting_depth_over(text, MAX_JSON_DEPTH):
+        return Rejection(f"payload nests deeper than {MAX_JSON_DEPTH} levels")
+    try:
+        data = json.loads(text, parse_constant=_no_constants)
     except ValueError as exc:  # JSONDecodeError is a ValueError
         return Rejection(f"payload is not JSON: {exc}")
     if not isinstance(data, dict):
         return Rejection(f"payload must be a JSON object, got {type(data).__name__}")
+    return data
+
+
+def parse_command(kind: CommandKind, vehicle: str, payload: bytes | None,
+                  ) -> OperatorCommand | Rejection:
+    """Validate one command query's payload: `decode_command`, then `command_from`."""
+    data = decode_command(payload)
+    return data if isinstance(data, Rejection) else command_from(kind, vehicle, data)
+
+
+def command_from(kind: CommandKind, vehicle: str, data: JsonObject,
+                 ) -> OperatorCommand | Rejection:
+    """The command in a decoded payload (its `auth` already checked by the bus).
+
+    `land` and `abort` may come as `{}` (no payload, when no credential is required);
+    `goal` needs `{"schema": "groundstation.cmd.goal/1", "x_m": ..., "y_m": ...}` and
+    `kill` `{"schema": "groundstation.cmd.kill/1", "confirm": "kill"}`.
+    """
+    if not set(data) - {"auth"}:
+        if kind == "goal":
+            return Rejection(f"a goal needs a payload: {{\"schema\": "
+                             f"\"{COMMAND_SCHEMAS['goal']}\", \"x_m\": ..., \"y_m\": ...}}")
+        if kind == "land":
+            return OperatorLand(vehicle)
+        if kind == "abort":
+            return OperatorAbort(vehicle)
     request_id = data.get("request_id", "")
     if not isinstance(request_id, str) or len(request_id) > MAX_REQUEST_ID_CHARS:
         return Rejection(f"'request_id' must be a string of at most {MAX_REQUEST_ID_CHARS} "
@@ -271,6 +329,12 @@ def parse_command(kind: CommandKind, vehicle: str, payload: bytes | None,
         return OperatorLand(vehicle, request_id)
     if kind == "abort":
         return OperatorAbort(vehicle, request_id)
+    if kind == "kill":
+        if data.get("confirm") != KILL_CONFIRMATION:
+            return Rejection(f"a kill stops the motors in the air: confirm it with "
+                             f"\"confirm\": \"{KILL_CONFIRMATION}\" (cmd/abort holds, then "
+                             "lands)", request_id)
+        return OperatorKill(vehicle, request_id)
     coordinates: list[float] = []
     for name in ("x_m", "y_m"):
         value = data.get(name)

@@ -4,6 +4,7 @@ parameters load without the bus library. `zenoh_bus` turns it into a zenoh sessi
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Literal
@@ -23,6 +24,12 @@ class BusParams:
     zenoh_config_file: str = ""  # a zenoh JSON5 config applied first (TLS, auth, ACL)
     outbox_size: int = 256  # queued payloads before the oldest is dropped
     command_queue_size: int = 16  # accepted commands the runtime has not taken yet
+    # Commands must be signed with the operator key (groundstation.bus.credential); "" is
+    # $XDG_CONFIG_HOME/groundstation/operator.key. false only behind zenoh's own access control.
+    require_operator_key: bool = True
+    operator_key_file: str = ""
+    command_rate_hz: float = 20.0  # signed commands a second per vehicle, on average ...
+    command_burst: int = 5  # ... and at once; beyond, the reply says "rate limited"
 
     def __post_init__(self) -> None:
         for key in ("listen", "connect"):
@@ -33,3 +40,6 @@ class BusParams:
                 "give at least one endpoint to listen on or connect to")
         require(self.outbox_size > 0, "outbox_size", "must be positive")
         require(self.command_queue_size > 0, "command_queue_size", "must be positive")
+        require(0 < self.command_rate_hz < math.inf, "command_rate_hz",
+                "must be a positive number")
+        require(self.command_burst > 0, "command_burst", "must be positive")

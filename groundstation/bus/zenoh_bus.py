@@ -8,9 +8,14 @@ keys of `BusParams` are applied on top of it.
 
 Publishing never blocks the caller: payloads are serialised at once and queued (drop-oldest,
 counted); a task puts them. Commands arrive as queries on `groundstation/<vehicle>/cmd/*`.
-zenoh calls the queryable on its own threads; the query is handed to the event loop with
-`call_soon_threadsafe`, validated there (`schema.parse_command`, then the runtime's goal
-check), queued in a bounded FIFO, and answered at once with acceptance or the reason.
+zenoh calls the queryable on its own threads, and every query is answered: there, at once,
+what needs nothing of the loop is refused (a payload too large, too deep or not a JSON
+object; no valid operator signature, `credential`; more than the vehicle's token bucket
+allows, "rate limited"), so a flood never queues work for the control tick. The rest is
+handed to the event loop with `call_soon_threadsafe` (at most `command_queue_size` in
+flight), validated there (`schema.command_from`, then the runtime's goal check), queued in
+a bounded FIFO, and answered with acceptance or the reason. Refusals for the credential are
+also published as a `command` event, at most one a second, with how many there were.
 """
 
 from __future__ import annotations
@@ -19,9 +24,11 @@ import asyncio
 import contextlib
 import json
 import logging
+import threading
+import time
 from collections import deque
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import TracebackType
 from typing import Self
@@ -29,8 +36,10 @@ from typing import Self
 import zenoh
 
 from groundstation.bus import schema
-from groundstation.bus.settings import BusParams
-from groundstation.errors import ConfigError
+from groundstation.bus.credential import Verifier, key_path, load_or_create_key
+from groundstation.bus.rate_limit import TokenBucket
+from groundstation.bus.settings import DEFAULT_ENDPOINT, BusParams
+from groundstation.errors import ConfigError, InputError
 from groundstation.ports import GoalCheck, JsonObject
 from groundstation.types import OperatorCommand, OperatorGoal
 
@@ -53,19 +62,39 @@ def zenoh_config(params: BusParams) -> zenoh.Config:
     return config
 
 
+FAIL_FAST_TIMEOUT_MS = 1500
+
+
 def open_session(params: BusParams, *, fail_fast: bool = False) -> zenoh.Session:
     """Open a zenoh session; a refusal (port in use, bad config, `fail_fast` and no peer
     reachable) is a ConfigError naming the endpoints."""
     config = zenoh_config(params)
     if fail_fast:
         config.insert_json5("connect/exit_on_failure", "true")
-        config.insert_json5("connect/timeout_ms", "2000")
+        # A refused authentication looks like an unreachable peer: say so within 2 s (R9).
+        config.insert_json5("connect/timeout_ms", str(FAIL_FAST_TIMEOUT_MS))
     try:
         return zenoh.open(config)
     except zenoh.ZError as exc:
         where = ", ".join([f"listen {e}" for e in params.listen]
                           + [f"connect {e}" for e in params.connect])
         raise ConfigError(f"zenoh: cannot open a session ({where}): {exc}") from None
+
+
+def open_client(connect: Sequence[str], zenoh_config_file: str = "") -> zenoh.Session:
+    """An operator tool's client session to the ground station (`watch`, `cmd`): a bad
+    endpoint or no ground station answering within 2 s is an InputError."""
+    endpoints = tuple(connect or [DEFAULT_ENDPOINT])
+    try:
+        params = BusParams(listen=(), connect=endpoints, mode="client",
+                           zenoh_config_file=zenoh_config_file)
+    except ValueError as exc:  # FieldError: a malformed endpoint
+        raise InputError(f"--connect: {exc}") from None
+    try:
+        return open_session(params, fail_fast=True)
+    except ConfigError as exc:
+        raise InputError(f"cannot reach a ground station at {', '.join(endpoints)} (is "
+                         f"`groundstation fly` running, and listening there?): {exc}") from None
 
 
 @dataclass(slots=True)
@@ -75,8 +104,10 @@ class BusCounters:
     publish_failed: int = 0  # zenoh refused a put
     publish_bad_payload: int = 0  # not serialisable (NaN, Inf, a non-JSON value)
     commands_accepted: int = 0
-    commands_rejected: int = 0
-    commands_evicted: int = 0  # a waiting goal dropped to make room for land / abort
+    commands_rejected: int = 0  # refused, whatever the reason (the reply says it)
+    commands_unauthenticated: int = 0  # of those: no, a wrong, a stale or a replayed signature
+    commands_rate_limited: int = 0  # answered "rate limited" (not in commands_rejected)
+    commands_evicted: int = 0  # a waiting goal dropped to make room for land / abort / kill
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -85,7 +116,7 @@ class BusCounters:
 class CommandQueue:
     """A bounded FIFO of accepted commands (the `CommandInbox` port).
 
-    When full, a goal is refused; a land or an abort evicts the oldest waiting goal instead,
+    When full, a goal is refused; a land, an abort or a kill evicts the oldest waiting goal instead,
     so a stop request is never lost behind a queue of goals.
     """
 
@@ -136,9 +167,14 @@ class ZenohBus:
         self._queryables: list[zenoh.Queryable[None]] = []
         self._drain: asyncio.Task[None] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._lock = threading.Lock()  # counters and hand-offs: zenoh's threads and the loop
+        self._verifier: Verifier | None = None
 
     async def __aenter__(self) -> Self:
         self._loop = asyncio.get_running_loop()
+        if self.params.require_operator_key:
+            key = load_or_create_key(key_path(self.params.operator_key_file))
+            self._verifier = Verifier(key)
         self._session = await asyncio.to_thread(open_session, self.params)
         self._drain = self._loop.create_task(self._drain_outbox(), name="zenoh-publish")
         return self
@@ -163,7 +199,8 @@ class ZenohBus:
 
     @property
     def counters(self) -> Mapping[str, int]:
-        return self._counters.as_dict()
+        with self._lock:
+            return self._counters.as_dict()
 
     # ---- publishing ---------------------------------------------------------------------
 
@@ -212,45 +249,114 @@ class ZenohBus:
     def serve_commands(self, vehicle: str, check_goal: GoalCheck | None = None) -> CommandQueue:
         if self._session is None or self._loop is None:
             raise RuntimeError("serve_commands() needs an open bus (async with)")
-        inbox = CommandQueue(self.params.command_queue_size, self._counters)
-        loop = self._loop
+        p = self.params
+        served = _Served(vehicle, CommandQueue(p.command_queue_size, self._counters), check_goal,
+                         TokenBucket(p.command_rate_hz, p.command_burst, time.monotonic()),
+                         since_s=time.monotonic())
         for kind in schema.COMMAND_KINDS:
-            key = schema.command_key(vehicle, kind)
 
             def on_query(query: zenoh.Query, kind: schema.CommandKind = kind) -> None:
-                # zenoh's thread: only hand over to the loop.
-                try:
-                    loop.call_soon_threadsafe(self._answer, query, vehicle, kind, inbox,
-                                              check_goal)
-                except RuntimeError:  # the loop is closed: the ground station is stopping
-                    self._reply(query, vehicle, kind, schema.Rejection("shutting down"))
+                self._admit(query, served, kind)
 
+            key = schema.command_key(vehicle, kind)
             self._queryables.append(self._session.declare_queryable(key, on_query))
-        return inbox
+        return served.inbox
 
-    def _answer(self, query: zenoh.Query, vehicle: str, kind: schema.CommandKind,
-                inbox: CommandQueue, check_goal: GoalCheck | None) -> None:
-        payload = query.payload.to_bytes() if query.payload is not None else None
-        verdict = schema.parse_command(kind, vehicle, payload)
+    def _admit(self, query: zenoh.Query, served: _Served, kind: schema.CommandKind) -> None:
+        """zenoh's thread: refuse what needs nothing of the loop, hand the rest over."""
+        vehicle, p = served.vehicle, self.params
+        data = schema.decode_command(query.payload.to_bytes() if query.payload else None)
+        if isinstance(data, schema.Rejection):
+            self._reply(query, vehicle, kind, data)
+            return
+        request_id = data.get("request_id")
+        if not isinstance(request_id, str) or len(request_id) > schema.MAX_REQUEST_ID_CHARS:
+            request_id = ""
+        if self._verifier is not None:
+            problem = self._verifier.problem(schema.command_key(vehicle, kind), data,
+                                             time.time())
+            if problem is not None:
+                self._reply(query, vehicle, kind, schema.Rejection(problem, request_id),
+                            counter="commands_unauthenticated")
+                self._alarm(served, problem)
+                return
+        if not served.bucket.take(time.monotonic()):
+            reason = (f"rate limited: at most {p.command_rate_hz:g} commands a second "
+                      f"(burst {p.command_burst})")
+            self._reply(query, vehicle, kind, schema.Rejection(reason, request_id),
+                        counter="commands_rate_limited")
+            return
+        with self._lock:
+            busy = served.in_flight >= p.command_queue_size
+            served.in_flight += 0 if busy else 1
+        if busy:
+            self._reply(query, vehicle, kind, schema.Rejection(
+                f"busy: {served.in_flight} commands are being handled", request_id))
+            return
+        assert self._loop is not None
+        try:
+            self._loop.call_soon_threadsafe(self._answer, query, served, kind, data)
+        except RuntimeError:  # the loop is closed: the ground station is stopping
+            self._reply(query, vehicle, kind, schema.Rejection("shutting down", request_id))
+
+    def _answer(self, query: zenoh.Query, served: _Served, kind: schema.CommandKind,
+                data: JsonObject) -> None:
+        with self._lock:
+            served.in_flight -= 1
+        verdict = schema.command_from(kind, served.vehicle, data)
         if not isinstance(verdict, schema.Rejection):
             reason = None
-            if isinstance(verdict, OperatorGoal) and check_goal is not None:
-                reason = check_goal(verdict)
+            if isinstance(verdict, OperatorGoal) and served.check_goal is not None:
+                reason = served.check_goal(verdict)
             if reason is None:
-                reason = inbox.offer(verdict)
+                reason = served.inbox.offer(verdict)
             if reason is not None:
                 verdict = schema.Rejection(reason, verdict.request_id)
-        self._reply(query, vehicle, kind, verdict)
+        self._reply(query, served.vehicle, kind, verdict)
+
+    def _alarm(self, served: _Served, problem: str) -> None:
+        """zenoh's thread: note a refused credential; one event a second says how many."""
+        with self._lock:
+            served.unreported += 1
+            served.last_problem = problem
+            if served.alarm_scheduled:
+                return
+            served.alarm_scheduled = True
+        assert self._loop is not None
+        with contextlib.suppress(RuntimeError):  # the loop is closed: nobody to tell
+            self._loop.call_soon_threadsafe(self._raise_alarm, served)
+
+    def _raise_alarm(self, served: _Served) -> None:
+        now_s = time.monotonic()
+        wait_s = served.alarm_at_s + ALARM_PERIOD_S - now_s
+        if wait_s > 0:
+            assert self._loop is not None
+            self._loop.call_later(wait_s, self._raise_alarm, served)
+            return
+        with self._lock:
+            count, problem = served.unreported, served.last_problem
+            served.unreported, served.alarm_scheduled = 0, False
+        served.alarm_at_s = now_s
+        log.warning("%d command(s) for %s refused: %s", count, served.vehicle, problem)
+        self.publish(schema.topic_key(served.vehicle, "events"), schema.event_payload(
+            vehicle=served.vehicle, time_s=now_s - served.since_s, unix_time_s=time.time(),
+            kind="command", message=f"{count} command(s) refused: {problem}",
+            details={"refused": count, "reason": problem, "unauthenticated": True}))
 
     def _reply(self, query: zenoh.Query, vehicle: str, kind: schema.CommandKind,
-               verdict: OperatorCommand | schema.Rejection) -> None:
-        if isinstance(verdict, schema.Rejection):
-            self._counters.commands_rejected += 1
-            log.info("command %s for %s rejected: %s", kind, vehicle, verdict.reason)
-            accepted, reason = False, verdict.reason
-        else:
-            self._counters.commands_accepted += 1
-            accepted, reason = True, ""
+               verdict: OperatorCommand | schema.Rejection, counter: str = "") -> None:
+        """Answer `query` (on either thread); count it."""
+        accepted = not isinstance(verdict, schema.Rejection)
+        reason = "" if isinstance(verdict, OperatorCommand) else verdict.reason
+        with self._lock:
+            if accepted:
+                self._counters.commands_accepted += 1
+            elif counter != "commands_rate_limited":
+                self._counters.commands_rejected += 1
+            if counter:
+                setattr(self._counters, counter, getattr(self._counters, counter) + 1)
+        if not accepted and counter != "commands_rate_limited":
+            log.info("command %s for %s rejected: %s", kind, vehicle, reason)
         reply = schema.reply_payload(vehicle=vehicle, command=kind, accepted=accepted,
                                      reason=reason, request_id=verdict.request_id)
         try:
@@ -260,3 +366,22 @@ class ZenohBus:
             log.warning("reply to %s command failed: %s", kind, exc)
         finally:
             query.drop()  # type: ignore[no-untyped-call]
+
+
+ALARM_PERIOD_S = 1.0  # refused credentials are reported at most this often
+
+
+@dataclass(slots=True)
+class _Served:
+    """One vehicle's command keys: its queue, its goal check, its rate, its refusals."""
+
+    vehicle: str
+    inbox: CommandQueue
+    check_goal: GoalCheck | None
+    bucket: TokenBucket
+    since_s: float  # monotonic: event times count from here
+    in_flight: int = 0  # handed to the loop, not answered yet
+    unreported: int = 0  # credential refusals not yet in an event
+    last_problem: str = ""
+    alarm_scheduled: bool = False
+    alarm_at_s: float = field(default=-ALARM_PERIOD_S)

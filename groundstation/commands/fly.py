@@ -15,8 +15,12 @@ While flying, one status line on stderr (in place on a terminal, a line every fe
 otherwise); at the end the summary, or with `--json` one JSON object (docs/runtime.md). The
 flight log, the .tlog of a MAVLink link and the Fig. 14-like plot go to `--out DIR` (default
 a fresh folder under `[runtime.log] directory`). The exit status is 0 whatever the outcome
-(not reaching the goal is a result); a bad file or argument, or a drone that cannot be
-reached within the connect timeout, exits 2 with one line saying why.
+(not reaching the goal is a result); a bad file or argument, an `--out` that cannot be
+written, or a drone that cannot be reached within the connect timeout, exits 2 with one line
+saying why, before take-off. Logging never takes the flight down (R15): when the flight log,
+the .tlog or the plot cannot be written during or after the flight, the flight goes on and
+lands, a warning line says what was lost and the exit status is 3 (`EXIT_LOG_INCOMPLETE`):
+the flight was flown, but its record is not whole, which a script must be able to tell.
 
 This is the one module of the ground station that imports `sim_bridge`, lazily, in
 `_emulator`, and it registers `sim://` in the link registry itself; what it uses of the
@@ -42,6 +46,7 @@ from typing import Any, Protocol, TextIO
 import groundstation
 from groundstation.bus.settings import BusParams
 from groundstation.bus.zenoh_bus import ZenohBus
+from groundstation.cli_args import zenoh_endpoint
 from groundstation.errors import ConfigError, InputError
 from groundstation.link.mavlink.adapter import MavlinkUdpLink
 from groundstation.link.mavlink.params import SCHEME as MAVLINK_SCHEME
@@ -62,6 +67,7 @@ DEFAULT_SCENARIO = Path("configs") / "fig14_room.toml"
 SIM_URI = "sim://"
 LOG_NAME, TLOG_NAME, PLOT_NAME = "flight.jsonl", "flight.tlog", "flight.png"
 BUS_OPEN_TIMEOUT_S = 10.0
+EXIT_LOG_INCOMPLETE = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -83,6 +89,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a TOML file whose tables replace the built-in defaults (the "
                         "scenario's own tables still override it)")
     parser.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT",
+                        type=zenoh_endpoint,
                         help="zenoh endpoint to listen on (repeatable; default "
                         "[runtime.zenoh] listen, tcp/127.0.0.1:7447)")
     parser.add_argument("--no-zenoh", action="store_true", help="publish nothing on zenoh")
@@ -91,6 +98,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.link is not None and not args.link.strip():
+        raise InputError("--link: an empty URI (leave --link out to fly sim://)")
     uri = args.link or SIM_URI
     if args.fast and uri != SIM_URI:
         raise InputError("--fast flies the in-process emulator (sim://) only")
@@ -99,9 +108,13 @@ def run(args: argparse.Namespace) -> int:
     setup = load_setup(_scenario_path(args.scenario), args.config)
     bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen)
     out = args.out if args.out is not None else _fresh_folder(setup)
-    summary = asyncio.run(_fly_and_record(setup, uri, out, bus=bus, fast=args.fast,
+    summary, lost = asyncio.run(_fly_and_record(setup, uri, out, bus=bus, fast=args.fast,
                                           seed=args.seed, status=StatusLine(sys.stderr)))
     print(json.dumps(summary) if args.json else format_summary(summary), flush=True)
+    if lost:
+        print(f"groundstation fly: warning: the flight's record is incomplete: "
+              f"{'; '.join(lost)}", file=sys.stderr)
+        return EXIT_LOG_INCOMPLETE
     return 0
 
 
@@ -188,16 +201,16 @@ async def _emulator(setup: FlightSetup, *, fast: bool, seed: int | None,
 
 async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None,
                           fast: bool, seed: int | None, status: StatusLine | None,
-                          ) -> dict[str, Any]:
-    """Fly, write the log, the truth (emulator) and the plot; return the summary."""
+                          ) -> tuple[dict[str, Any], list[str]]:
+    """Fly, write the log, the truth (emulator) and the plot; return the summary and what
+    of the flight's record was lost (nothing, normally)."""
     runtime = setup.runtime
-    out.mkdir(parents=True, exist_ok=True)
     log_path, plot_path = out / LOG_NAME, out / PLOT_NAME
+    writer = _open_log(out, log_path)
     tlog = out / TLOG_NAME if runtime.log.tlog and not fast else None  # MAVLink links only
     mavlink = MavlinkParams(connect_timeout_s=runtime.connect_timeout_s,
                             link_loss_s=runtime.link_loss_s,
                             takeoff_altitude_m=setup.scenario.mission.altitude_m)
-    writer = FlightLogWriter(log_path)
     try:
         async with contextlib.AsyncExitStack() as stack:
             zenoh_bus: Bus | None = None
@@ -249,12 +262,57 @@ async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPa
                 out.rmdir()
         raise
     writer.flush(time.monotonic())
-    records = list(read_flight_log(log_path))
-    save_flight_png(plot_path, records)
-    summary = summarize(records, log=str(log_path), plot=str(plot_path))
-    writer.append({"kind": "summary", "t_s": records[-1]["t_s"], **summary}, time.monotonic())
+    if writer.failure is not None:
+        writer.write_kept()
+    records = [*_records_on_disk(writer, log_path), *writer.unwritten()]
+    lost = _lost_records(writer, records)
+    try:
+        save_flight_png(plot_path, records)
+    except InputError as exc:  # the flight is over and flown: say so, do not fail it
+        lost.append(f"no plot ({exc})")
+    summary = summarize(records, log=str(log_path), plot=None if lost else str(plot_path))
+    t_s = records[-1]["t_s"] if records else 0.0
+    writer.append({"kind": "summary", "t_s": t_s, **summary}, time.monotonic())
     writer.close()
-    return summary
+    if writer.unwritten():
+        lost.append(f"{len(writer.unwritten())} records kept in memory could not be written")
+    return summary, lost
+
+
+def _open_log(out: Path, log_path: Path) -> FlightLogWriter:
+    """The flight log's writer, or an `InputError` naming `--out` before anything flies."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise InputError(f"--out {out}: exists and is not a folder") from None
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot make the folder: {exc.strerror or exc}") from None
+    try:
+        return FlightLogWriter(log_path)
+    except InputError as exc:
+        raise InputError(f"--out: {exc}") from None
+
+
+def _records_on_disk(writer: FlightLogWriter, log_path: Path) -> list[dict[str, Any]]:
+    """The log's records as the disk has them; none when a failed log is gone altogether."""
+    try:
+        return list(read_flight_log(log_path))
+    except InputError:
+        if writer.failure is None:
+            raise
+        return []
+
+
+def _lost_records(writer: FlightLogWriter, records: list[dict[str, Any]]) -> list[str]:
+    """What the flight log and the .tlog failed to keep, one phrase each."""
+    lost = []
+    if writer.failure is not None:
+        lost.append(f"flight log: {writer.failure}, {writer.records_lost} records lost")
+    end: Mapping[str, Any] = next((r for r in reversed(records) if r["kind"] == "end"), {})
+    frames = end.get("link_counters", {}).get("tlog_frames_lost", 0)
+    if frames:
+        lost.append(f".tlog: {frames} frames lost")
+    return lost
 
 
 def _ardrone(uri: str, connect_timeout_s: float) -> DroneLink:

@@ -15,11 +15,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from groundstation.config import read_regular_file
 from groundstation.errors import InputError
 from groundstation.localization.camera import CameraModel
 from groundstation.localization.fix import Fix
 from groundstation.localization.localizer import Localizer
 from groundstation.localization.settings import load_camera, load_localization
+from groundstation.scenario import MAX_ALTITUDE_M
 
 HELP = "read the floor tiles in a bottom-camera image and print the drone's pose"
 
@@ -43,8 +45,13 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and not math.isfinite(value):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {value}")
-    if args.altitude_m is not None and args.altitude_m <= 0:
-        raise InputError(f"--altitude-m must be positive, got {args.altitude_m}")
+    if args.altitude_m is not None and not 0 < args.altitude_m <= MAX_ALTITUDE_M:
+        raise InputError(f"--altitude-m must be positive and at most {MAX_ALTITUDE_M:g} m, "
+                         f"got {args.altitude_m}")
+    for name in ("roll_rad", "pitch_rad"):
+        if abs(getattr(args, name)) >= math.pi / 2:  # the camera would look at the ceiling
+            raise InputError(f"--{name.replace('_', '-')} must be within +-pi/2, "
+                             f"got {getattr(args, name)}")
     config = load_localization(args.config)
     camera = load_camera(args.camera) if args.camera is not None else config.camera
     image = read_frame(args.image, camera)
@@ -68,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
 def read_frame(path: Path, camera: CameraModel) -> np.ndarray:
     """The image at `path` as a frame of `camera`, or an InputError naming the file."""
     try:
-        data = path.read_bytes()
+        data = read_regular_file(path)
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
     if not data:

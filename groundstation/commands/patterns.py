@@ -73,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
 
 def write_pdf(path: Path, floor: FloorPattern, page: PageName) -> None:
     """The printable sheet: the layout plan, then the tiles, true scale."""
-    with PdfPages(path) as pdf:
+    # The file is ours to close: on a full disk PdfPages would leave it open.
+    with path.open("wb") as file, PdfPages(file) as pdf:
         for figure in sheet_figures(floor, page, floor.tile_side_m * 1000):
             pdf.savefig(figure)
 

@@ -14,11 +14,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from groundstation.errors import InputError
 from groundstation.planning.params import METHODS
 from groundstation.planning.replanning import Navigation
 from groundstation.planning.scenario_navigation import navigate_scenario
-from groundstation.plots.room import PathLayer, room_figure
+from groundstation.plots.room import PathLayer, room_figure, save_figure
 from groundstation.scenario import Scenario, load_planner_defaults, load_scenario
 
 HELP = "plan a scenario's path (MPFM, PFM or MPFM with the global layer) and report it"
@@ -78,7 +77,4 @@ def _draw(path: Path, scenario: Scenario, navigation: Navigation, method: str) -
     figure = room_figure(scenario, sensed={unknown[i] for i in navigation.sensed},
                          paths=layers, replan_points=navigation.replan_points,
                          title=f"{scenario.name} - {method}: {navigation.outcome}")
-    try:
-        figure.savefig(path, dpi=figure.dpi, format="png")
-    except OSError as exc:
-        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    save_figure(figure, path, dpi=figure.dpi, format="png")

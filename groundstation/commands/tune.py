@@ -16,7 +16,7 @@ from pathlib import Path
 import control
 import numpy as np
 
-from groundstation.config import read_toml
+from groundstation.config import read_config
 from groundstation.control.frequency_sweep import exact_delay_loop, sweep_grid
 from groundstation.control.params import ControlParams, control_params_from, plant_params_from
 from groundstation.control.plant import AXES, Axis, PlantParams
@@ -29,7 +29,6 @@ from groundstation.control.tuning import (
     regulated_plant,
     step_times_s,
 )
-from groundstation.errors import InputError
 
 HELP = "margins, crossover and step response of each control loop on the identified plant"
 
@@ -68,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 def _load(config: Path | None) -> tuple[ControlParams, PlantParams]:
     if config is None:
         return ControlParams(), PlantParams()
-    doc = read_toml(config)
+    doc = read_config(config)
     return control_params_from(doc, str(config)), plant_params_from(doc, str(config))
 
 
@@ -103,6 +102,8 @@ def _draw(
     # Imported here: every `groundstation` command imports this module to list it.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
+    from groundstation.plots.room import save_figure
 
     fig = Figure(figsize=(16, 10), layout="constrained")
     FigureCanvasAgg(fig)
@@ -146,7 +147,4 @@ def _draw(
     axes[2][0].set_ylabel("output / reference step")
     axes[0][0].legend(fontsize=8)
     axes[2][0].legend(fontsize=8)
-    try:
-        fig.savefig(file, dpi=100)
-    except OSError as exc:
-        raise InputError(f"{file}: cannot write the figure: {exc.strerror or exc}") from None
+    save_figure(fig, file, dpi=100, format="png")

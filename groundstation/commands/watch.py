@@ -21,26 +21,35 @@ from typing import Any, TextIO
 import zenoh
 
 from groundstation.bus import schema
-from groundstation.bus.settings import DEFAULT_ENDPOINT, BusParams
-from groundstation.bus.zenoh_bus import open_session
-from groundstation.errors import ConfigError, InputError
+from groundstation.bus.settings import DEFAULT_ENDPOINT
+from groundstation.bus.zenoh_bus import open_client
+from groundstation.cli_args import count, number_in
+from groundstation.errors import InputError
 
 HELP = "print the live state of every vehicle on the zenoh bus"
 SILENT_AFTER_S = 1.0  # a vehicle quieter than this is shown as silent
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_connection_arguments(parser: argparse.ArgumentParser) -> None:
+    """`--connect` and `--zenoh-config`, for every operator tool (`watch`, `cmd`)."""
     parser.add_argument("--connect", action="append", metavar="ENDPOINT",
                         help=f"zenoh endpoint of the ground station (repeatable; default "
                              f"{DEFAULT_ENDPOINT})")
+    parser.add_argument("--zenoh-config", metavar="FILE", default="",
+                        help="a zenoh JSON5 config applied first (TLS, user and password: "
+                             "docs/zenoh-schema.md)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_connection_arguments(parser)  # reading the state needs no operator key
     parser.add_argument("--vehicle", default="*", help="only this vehicle (default: all)")
     parser.add_argument("--json", action="store_true",
                         help="print each state message as it arrives, one JSON object a line")
-    parser.add_argument("--rate-hz", type=float, default=2.0,
+    parser.add_argument("--rate-hz", type=number_in(0.1, 100.0), default=2.0,
                         help="display refresh rate (default 2)")
-    parser.add_argument("--count", type=int, default=0,
+    parser.add_argument("--count", type=count, default=0,
                         help="exit after this many state messages (default: run until Ctrl-C)")
-    parser.add_argument("--duration-s", type=float, default=0.0,
+    parser.add_argument("--duration-s", type=number_in(0.0, math.inf), default=0.0,
                         help="exit after this many seconds (default: run until Ctrl-C)")
 
 
@@ -55,16 +64,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rate_hz <= 0 or not math.isfinite(args.rate_hz):
         raise InputError(f"--rate-hz must be a positive number, got {args.rate_hz}")
     vehicle = args.vehicle if args.vehicle == "*" else schema.check_vehicle_name(args.vehicle)
-    endpoints = tuple(args.connect or [DEFAULT_ENDPOINT])
-    try:
-        params = BusParams(listen=(), connect=endpoints, mode="client")
-    except ValueError as exc:  # FieldError: a malformed endpoint
-        raise InputError(f"--connect: {exc}") from None
-    try:
-        session = open_session(params, fail_fast=True)
-    except ConfigError as exc:
-        raise InputError(f"cannot reach a ground station at {', '.join(endpoints)} (is "
-                         f"`groundstation fly` running, and listening there?): {exc}") from None
+    session = open_client(args.connect or [], args.zenoh_config)
     inbox: queue.Queue[zenoh.Sample] = queue.Queue(maxsize=1000)
 
     def on_sample(sample: zenoh.Sample) -> None:  # zenoh's thread

@@ -52,7 +52,7 @@ from groundstation.control.pd import DiscretePd
 from groundstation.control.plant import PlantParams
 from groundstation.control.polyline import Polyline
 from groundstation.control.reference import ReferencePoint, ReferenceState
-from groundstation.control.speed_profile import SpeedProfile
+from groundstation.control.speed_profile import Clearance, SpeedProfile, stopping_time_s
 from groundstation.types import Command, wrap_angle_rad
 
 # Beyond these a pose or a velocity is garbage, however finite (and would overflow).
@@ -107,18 +107,16 @@ class PathFollower:
     def path(self) -> WaypointPath:
         return self._path
 
-    def replace_path(self, path: WaypointPath) -> None:
+    def replace_path(self, path: WaypointPath, clearance: Clearance | None = None) -> None:
         """Fly `path` from the next tick on (a re-plan). The PD loops keep their state; the
         progress restarts at the drone's projection near the new path's start, and the
-        reference point starts there at the drone's speed along the path."""
+        reference point starts there at the drone's speed along the path. With a
+        `clearance` along it, the speed leaves the vehicle room to stop by itself."""
         f = self.params.follower
         self._path = path
         self._line = Polyline(path.waypoints)
-        profile = SpeedProfile(
-            self._line, path.speed_mps, f.acceleration_mps2, f.bend_speed_change_mps,
-            f.bend_window_m,
-        )
-        self._reference = ReferencePoint(self._line, profile, f.acceleration_mps2, f.max_lead_m)
+        self._reference = ReferencePoint(self._line, self._profile(clearance),
+                                         f.acceleration_mps2, f.max_lead_m)
         self._drone_arc_m: float | None = None
         self._held_yaw_rad: float | None = None
         self._arrived = False
@@ -130,6 +128,15 @@ class PathFollower:
             reference_xy_m=(float(start[0]), float(start[1])), reference_speed_mps=0.0,
             yaw_reference_rad=math.nan, progress=0.0, distance_to_goal_m=math.nan,
             arrived=False, inputs_finite=False,
+        )
+
+    def _profile(self, clearance: Clearance | None) -> SpeedProfile:
+        f = self.params.follower
+        slowest = max((self.plant.x, self.plant.y), key=lambda a: a.delay_s + a.time_constant_s)
+        return SpeedProfile(
+            self._line, self._path.speed_mps, f.acceleration_mps2, f.bend_speed_change_mps,
+            f.bend_window_m, clearance=clearance,
+            stopping_time_s=stopping_time_s(f.link_timeout_s, slowest),
         )
 
     def update(

@@ -32,9 +32,15 @@ class FollowerParams:
     join_tolerance_m: float = 0.1
     arrival_tolerance_m: float = 0.05
     arrival_speed_mps: float = 0.05
+    # Room to stop (speed_profile.py): the vehicle's own link timeout (the emulator's
+    # [sim.failsafe] stick_timeout_s, ArduPilot's FS_GCS_TIMEOUT) and the body's radius.
+    link_timeout_s: float = 1.0
+    body_radius_m: float = 0.2
 
     def __post_init__(self) -> None:
         for name in (
+            "link_timeout_s",
+            "body_radius_m",
             "acceleration_mps2",
             "bend_speed_change_mps",
             "bend_window_m",
@@ -70,7 +76,9 @@ class ControlParams:
     follower: FollowerParams = DEFAULT_FOLLOWER
 
     def __post_init__(self) -> None:
-        require(self.loop_rate_hz > 0, "loop_rate_hz", "must be positive")
+        # Above 100 Hz a tick outruns every link's telemetry and the runtime's timers.
+        require(0 < self.loop_rate_hz <= 100, "loop_rate_hz",
+                "must be positive and at most 100 Hz")
         require(1 <= self.pade_order <= 12, "pade_order", "must be in 1..12")
 
     @property

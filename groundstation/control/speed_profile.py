@@ -15,15 +15,48 @@ at the deceleration a, giving the limit at arc length s
 
 Accelerating out of a bend is not part of the limit: the reference point keeps its own speed
 and gains at most a dt per tick (see `follower.py`).
+
+Room to stop by itself: if the ground station dies, the vehicle flies its last command until
+its own link timeout T_link, then (eq. (1), first order) reacts after the dead time theta and
+its velocity decays with the time constant tau. It covers v (T_link + theta + tau), which must
+fit inside the clearance c(s) to the nearest obstacle or wall grown by the body radius:
+
+    v_stop(s) = c(s) / (T_link + theta + tau)
+
+c is sampled along the path (`Clearance`, from the flight core's map); between samples its
+1-Lipschitz bound is used, and each sample is a point the speed falls towards at a, like a bend.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from groundstation.control.plant import AxisPlant
 from groundstation.control.polyline import Polyline
+
+
+@dataclass(frozen=True, slots=True)
+class Clearance:
+    """c(s): at each arc length along a path, the distance from the path to the nearest
+    obstacle or wall grown by the body radius [m] (negative inside)."""
+
+    arc_m: tuple[float, ...]  # increasing, from 0 to the path length
+    clearance_m: tuple[float, ...]
+
+
+def stopping_time_s(link_timeout_s: float, plant: AxisPlant) -> float:
+    """T_link + theta + tau: the distance the vehicle covers alone, per m/s of speed."""
+    return link_timeout_s + plant.delay_s + plant.time_constant_s
+
+
+def sample_arcs_m(path: Polyline, spacing_m: float) -> np.ndarray:
+    """Arc lengths every `spacing_m` along `path`, its vertices and its end included."""
+    steps = np.arange(0.0, path.length_m, spacing_m)
+    arcs: np.ndarray = np.unique(np.concatenate([steps, path.arc_m]))
+    return arcs
 
 
 def bend_angle_rad(path: Polyline, vertex: int, window_m: float) -> float:
@@ -49,17 +82,24 @@ class SpeedProfile:
         acceleration_mps2: float,
         bend_speed_change_mps: float,
         bend_window_m: float,
+        *,
+        clearance: Clearance | None = None,
+        stopping_time_s: float = 1.0,
     ) -> None:
         self.cruise_speed_mps = cruise_speed_mps
         self.acceleration_mps2 = acceleration_mps2
+        self.stopping_time_s = stopping_time_s
         arcs = [float(a) for a in path.arc_m[1:-1]]
         speeds = []
         for i in range(1, len(path.vertices) - 1):
             half_sine = math.sin(bend_angle_rad(path, i, bend_window_m) / 2.0)
             cap = bend_speed_change_mps / (2.0 * half_sine) if half_sine > 0 else math.inf
             speeds.append(min(cap, cruise_speed_mps))
-        self._arc_m = np.array([*arcs, path.length_m])
-        self._speed_sq = np.square(np.array([*speeds, 0.0]))
+        self._clear_arc_m = np.array(clearance.arc_m if clearance else (), dtype=float)
+        self._clear_m = np.array(clearance.clearance_m if clearance else (), dtype=float)
+        stops = list(np.maximum(self._clear_m, 0.0) / stopping_time_s)
+        self._arc_m = np.array([*arcs, *self._clear_arc_m, path.length_m])
+        self._speed_sq = np.square(np.array([*speeds, *stops, 0.0]))
 
     def limit_at(self, arc_m: float) -> float:
         """v_max at arc length `arc_m` [m/s]."""
@@ -67,4 +107,13 @@ class SpeedProfile:
         if not ahead.any():
             return 0.0
         room = self._speed_sq[ahead] + 2.0 * self.acceleration_mps2 * (self._arc_m[ahead] - arc_m)
-        return min(self.cruise_speed_mps, math.sqrt(float(room.min())))
+        return min(self.cruise_speed_mps, math.sqrt(float(room.min())),
+                   self.stop_limit_at(arc_m))
+
+    def stop_limit_at(self, arc_m: float) -> float:
+        """v_stop at `arc_m`: the clearance there (its 1-Lipschitz bound from the nearest
+        samples) over the stopping time; infinite without a clearance."""
+        if len(self._clear_m) == 0:
+            return math.inf
+        bound = np.max(self._clear_m - np.abs(self._clear_arc_m - arc_m))
+        return max(float(bound), 0.0) / self.stopping_time_s

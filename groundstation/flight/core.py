@@ -2,7 +2,9 @@
 
 It flies the scenario's mission (`scenario.Mission`: start, goal, altitude). Time is an
 argument, nothing here waits, reads a clock or does I/O (the planner's run time is measured
-with the `plan_timer` the runtime passes; by default none), so the same object runs under the
+with the `plan_timer` the runtime passes; by default none; with `plan_beside` a plan is asked
+for in the output and answered in a later input, the drone holding meanwhile), so the same
+object runs under the
 asyncio loop in real time and in lockstep tests, with identical results for identical inputs.
 Each step returns a frozen `TickSnapshot` of the tick beside what to do; `summary()` says how
 the flight ended. The runtime reads nothing else of it.
@@ -12,7 +14,8 @@ the flight ended. The runtime reads nothing else of it.
     FOLLOW --a sensed obstacle in the path's corridor--> re-plan --> FOLLOW (or NO_PATH)
     FOLLOW --arrived--> HOVER --arrival_hover_s--> LANDING --landed--> LANDED
     NO_PATH --no_path_land_after_s--> LANDING;  any airborne phase --safety LAND--> LANDING
-    operator: goal (re-plan to it), land (LANDING), abort (ABORT: hover, then LANDING)
+    operator: goal (re-plan to it), land (LANDING), abort (ABORT: hold, then LANDING),
+              kill (LANDING with the motors stopped: the link's emergency)
 
 The altitude phase holds the mission's start point (take-off lets the drone drift) and
 plans once the drone is level, localized and in free space. NO_PATH (the planner found no
@@ -34,15 +37,33 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from itertools import pairwise
 
+import numpy as np
+
 from groundstation.control.follower import FollowerStatus, PathFollower
 from groundstation.control.params import ControlParams
 from groundstation.control.path import WaypointPath
 from groundstation.control.plant import PlantParams
+from groundstation.control.polyline import Polyline
+from groundstation.control.speed_profile import Clearance, sample_arcs_m
 from groundstation.flight.estimator import Estimate, PoseEstimator
 from groundstation.flight.events import EventKind, FlightEvent
-from groundstation.flight.navigator import DesignedPath, Navigator, PathReason, PlanTimer, no_timer
+from groundstation.flight.navigator import (
+    DesignedPath,
+    Navigator,
+    PathReason,
+    PlanAnswer,
+    PlanRequest,
+    PlanTimer,
+    no_timer,
+)
 from groundstation.flight.params import FlightParams
-from groundstation.flight.safety import Action, Geofence, SafetySupervisor, Verdict
+from groundstation.flight.safety import (
+    LOSS_REASONS,
+    Action,
+    Geofence,
+    SafetySupervisor,
+    Verdict,
+)
 from groundstation.flight.tick_io import (
     AIRBORNE,
     ActionResult,
@@ -64,6 +85,7 @@ from groundstation.types import (
     OperatorAbort,
     OperatorCommand,
     OperatorGoal,
+    OperatorKill,
     OperatorLand,
     Telemetry,
 )
@@ -71,6 +93,7 @@ from groundstation.types import (
 ACCEPTS_GOALS = frozenset({Phase.CHECKS, Phase.TAKEOFF, Phase.ALTITUDE, Phase.FOLLOW,
                            Phase.HOVER, Phase.NO_PATH})
 _NAN_XY = (math.nan, math.nan)
+CLEARANCE_SPACING_M = 0.05  # the room to stop is sampled this often along a path
 
 
 @dataclass(slots=True)
@@ -95,8 +118,13 @@ class FlightCore:
 
     def __init__(self, scenario: Scenario, params: FlightParams, control: ControlParams,
                  plant: PlantParams, planner: PlannerParams, *, start_s: float,
-                 plan_timer: PlanTimer = no_timer) -> None:
+                 plan_timer: PlanTimer = no_timer, plan_beside: bool = False) -> None:
         self.scenario = scenario
+        # Plans asked for in the output and answered in a later tick's inputs, the drone
+        # holding its position meanwhile (the runtime designs them in a worker thread).
+        self.plan_beside = plan_beside
+        self._pending: PlanRequest | None = None
+        self._asked: PlanRequest | None = None  # this tick's request
         self.params = params
         self.control = control
         self.plant = plant
@@ -127,13 +155,16 @@ class FlightCore:
         self._done = False
         self._link_connected = True
         self._path_length_m = 0.0
+        # A loss of pose or link (`LOSS_REASONS`) or a hold without a fresh pose: hover until the
+        # estimate is fresh again, then hold there and decide (`_recover`).
+        self._recovering = False
 
     # ---- the tick -------------------------------------------------------------------------
 
     def step(self, inputs: TickInputs) -> TickOutput:
         """One control tick at `inputs.now_s`."""
         now = inputs.now_s
-        self._events, self._request = [], None
+        self._events, self._request, self._asked = [], None, None
         self._path_changed = self._obstacles_changed = False
         self._link(inputs.link_connected, now)
         self._absorb_telemetry(inputs)
@@ -144,6 +175,8 @@ class FlightCore:
             self._on_action(result, now)
         for operator in inputs.commands:
             self._on_operator(operator, now)
+        for answer in inputs.plans:
+            self._on_plan(answer, now)
         self._absorb_ranges(inputs)
         command = self._act(inputs, now)
         if command is not None and not command.is_finite():
@@ -157,6 +190,7 @@ class FlightCore:
             newest_fix_capture_s=newest_fix_s,
             done=self._done,
             snapshot=self._snapshot(now, inputs),
+            plan=self._asked,
         )
 
     def goal_problem(self, goal: OperatorGoal) -> str | None:
@@ -289,14 +323,19 @@ class FlightCore:
                 self._finish(now, "aborted before take-off", "aborted")
             elif self.phase is Phase.TAKEOFF:
                 self._land(now, "aborted")
-            elif self.params.mission.abort_action == "emergency" and self.phase is not Phase.LANDED:
-                self.outcome = "aborted"
-                self._request = "emergency"
-                self._enter(Phase.LANDING, now, "aborted by the operator: motors stopped")
             elif self.phase not in (Phase.LANDING, Phase.LANDED, Phase.ABORT):
                 self.outcome = "aborted"
                 self._hold_position()
-                self._enter(Phase.ABORT, now, "aborted by the operator: hovering, then landing")
+                self._enter(Phase.ABORT, now, "aborted by the operator: holding, then landing")
+        elif isinstance(command, OperatorKill):
+            # Flight termination, confirmed on the bus: the link's emergency stop, in the air too.
+            self._event(now, "command", "kill", {"request_id": command.request_id})
+            if self.phase is Phase.CHECKS:
+                self._finish(now, "killed before take-off", "killed")
+            elif self.phase is not Phase.LANDED:
+                self.outcome = "killed"
+                self._request = "emergency"
+                self._enter(Phase.LANDING, now, "killed by the operator: motors stopped")
 
     # ---- the phases -----------------------------------------------------------------------
 
@@ -360,20 +399,29 @@ class FlightCore:
         """ALTITUDE, FOLLOW, HOVER, NO_PATH, ABORT: the follower under the safety supervisor."""
         m = self.params.mission
         estimate = self._estimate
-        if self.phase is Phase.FOLLOW and self._obstacles_changed and self.status is not None \
+        if self.phase is Phase.FOLLOW and not self._recovering and self._pending is None \
+                and self._obstacles_changed \
+                and self.status is not None \
                 and self.navigator.blocked(self.status.previous_waypoint):
             self._plan(now, "replan")
         verdict = self._assess(now, estimate)
         if verdict.action is Action.LAND:
             self._land(now, "failsafe_" + verdict.reasons[0])
             return HOVER
+        if LOSS_REASONS.intersection(verdict.reasons):
+            self._recovering = True
+        elif self._recovering and verdict.action is Action.NONE:
+            self._recover(now)
+        if self._recovering:
+            return HOVER  # never the path or the command from before the failsafe
         if self.phase is Phase.FOLLOW and "no_progress" in verdict.reasons:
             self._no_path(now, "no progress along the path")
         command = self._follow(estimate, blind=verdict.action >= Action.HOLD)
         phase, since = self.phase, now - self._phase_since_s
         if phase is Phase.ALTITUDE:
             self._altitude(now, estimate, verdict)
-        elif phase is Phase.FOLLOW and self.status is not None and self.status.arrived:
+        elif phase is Phase.FOLLOW and self._pending is None and self.status is not None \
+                and self.status.arrived:
             self.reached = True
             goal = self.navigator.goal
             self._enter(Phase.HOVER, now, f"arrived at ({goal[0]:g}, {goal[1]:g})")
@@ -398,7 +446,7 @@ class FlightCore:
         level = (sample is not None and abs(sample.altitude_m - self.scenario.mission.altitude_m)
                  <= m.altitude_tolerance_m)
         if (level and estimate is not None and estimate.fresh and verdict.action is Action.NONE
-                and self.navigator.free(estimate.x_m, estimate.y_m)):
+                and self._pending is None and self.navigator.free(estimate.x_m, estimate.y_m)):
             self._plan(now, "plan")
         elif now - self._phase_since_s > m.altitude_timeout_s:
             why = "no tile fix" if estimate is None or not estimate.fresh else "altitude"
@@ -407,7 +455,8 @@ class FlightCore:
 
     def _assess(self, now: float, estimate: Estimate | None) -> Verdict:
         assert self.supervisor is not None  # created when the take-off succeeded
-        moving = self.phase is Phase.FOLLOW and self._remaining_m() > (
+        # A hover by order is no lack of progress.
+        moving = self.phase is Phase.FOLLOW and not self._recovering and self._remaining_m() > (
             self.params.mission.settle_radius_m)
         if self.status is not None and self.phase is Phase.FOLLOW:
             self.supervisor.observe_progress(now, self.status.progress * self._path_length_m)
@@ -460,7 +509,28 @@ class FlightCore:
         if estimate is None or not estimate.fresh:
             self._no_path(now, "no fresh pose to plan from")
             return
-        designed = self.navigator.plan((estimate.x_m, estimate.y_m), now - self.start_s, reason)
+        start = (estimate.x_m, estimate.y_m)
+        if self.plan_beside:
+            self._pending = self._asked = self.navigator.request(start, now - self.start_s,
+                                                                 reason)
+            self._hold(start)  # where the drone is, while the plan is designed
+            self._path_length_m = 0.0
+            return
+        self._planned(now, self.navigator.plan(start, now - self.start_s, reason), reason, start)
+
+    def _on_plan(self, answer: PlanAnswer, now: float) -> None:
+        """A plan designed beside the tick: flown if it is the one asked for last and the
+        mission still wants it (an abort, a landing or a newer request make it stale)."""
+        if answer.request is not self._pending:
+            return
+        self._pending = None
+        if self.phase not in (Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH):
+            return
+        request = answer.request
+        self._planned(now, self.navigator.accept(answer), request.reason, request.start)
+
+    def _planned(self, now: float, designed: DesignedPath | None, reason: PathReason,
+                 start: tuple[float, float]) -> None:
         if designed is None:
             plan = self.navigator.last_plan
             why = f"{plan.outcome}: {plan.reason}" if plan is not None else "no plan"
@@ -470,7 +540,7 @@ class FlightCore:
         self.reached = False
         details = {"revision": designed.revision, "reason": reason,
                    "waypoints": len(designed.waypoints), "plan_ms": round(designed.plan_ms, 3),
-                   "x_m": estimate.x_m, "y_m": estimate.y_m}
+                   "x_m": start[0], "y_m": start[1]}
         if reason == "replan":
             self._event(now, "replan", f"re-planned around a sensed obstacle (path "
                         f"{designed.revision})", details)
@@ -482,12 +552,21 @@ class FlightCore:
         assert self.follower is not None
         self.follower.replace_path(WaypointPath(designed.waypoints,
                                                 self.scenario.mission.altitude_m,
-                                                self.params.mission.cruise_speed_mps))
+                                                self.params.mission.cruise_speed_mps),
+                                   self._clearance(designed.waypoints))
         self.status = None
         self._path_length_m = _length_m(designed.waypoints)
         self._path_changed = True
         if self.supervisor is not None:
             self.supervisor.reset_progress()  # progress is measured along this path now
+
+    def _clearance(self, waypoints: tuple[tuple[float, float], ...]) -> Clearance:
+        """The room to stop along `waypoints`, from the map as it is now."""
+        line = Polyline(waypoints)
+        arcs = sample_arcs_m(line, CLEARANCE_SPACING_M)
+        points = np.array([line.point_at(float(a)) for a in arcs]).reshape(-1, 2)
+        room = self.navigator.body_clearance_m(points, self.control.follower.body_radius_m)
+        return Clearance(tuple(float(a) for a in arcs), tuple(float(c) for c in room))
 
     def _no_path(self, now: float, why: str) -> None:
         self._event(now, "failsafe", f"NO_PATH: {why}: hovering")
@@ -496,11 +575,31 @@ class FlightCore:
             self._enter(Phase.NO_PATH, now, f"no path ({why})")
 
     def _hold_position(self) -> None:
-        """Hold where the drone is (where the estimate says; the current hold without one)."""
+        """Hold where the drone is, as the estimate says; without a fresh one, hover until
+        there is one (`_recover` sets the hold then)."""
         estimate = self._estimate
         if estimate is not None and estimate.fresh:
             self._hold((estimate.x_m, estimate.y_m))
+        else:
+            self._recovering = True
         self._path_length_m = 0.0
+
+    def _recover(self, now: float) -> None:
+        """The failsafe is over: once the pose is fresh, hold where the drone is, then decide.
+        A mission under way re-plans from here (failing that, NO_PATH lands it); the other
+        phases go on from the hold (altitude plans, hover and abort land)."""
+        estimate = self._estimate
+        if estimate is None or not estimate.fresh:
+            return
+        self._recovering = False
+        self._hold((estimate.x_m, estimate.y_m))
+        self._path_length_m = 0.0
+        if self.supervisor is not None:
+            self.supervisor.reset_progress()
+        self._event(now, "failsafe", "recovered: holding the current pose",
+                    {"x_m": estimate.x_m, "y_m": estimate.y_m, "phase": self.phase.value})
+        if self.phase in (Phase.FOLLOW, Phase.NO_PATH):
+            self._plan(now, "recover")
 
     def _land(self, now: float, outcome: str) -> None:
         if self.phase in (Phase.LANDING, Phase.LANDED):

@@ -24,12 +24,13 @@ from groundstation.planning.obstacle_model import Workspace
 from groundstation.planning.params import PlannerParams
 from groundstation.planning.planner import PlanResult, plan_path
 from groundstation.planning.replanning import path_blocked
-from groundstation.scenario import Scenario
+from groundstation.scenario import Room, Scenario
 from groundstation.types import RangeReading
 
-PathReason = Literal["plan", "replan", "goal"]
-"""Why a path was designed: "plan" (the first), "replan" (around a sensed obstacle) or
-"goal" (an operator's new goal): the `reason` of the bus's path payload."""
+PathReason = Literal["plan", "replan", "goal", "recover"]
+"""Why a path was designed: "plan" (the first), "replan" (around a sensed obstacle), "goal"
+(an operator's new goal) or "recover" (from where a failsafe left the drone): the `reason` of
+the bus's path payload."""
 
 PlanTimer = Callable[[], float]
 """A monotonic clock in seconds, read around each plan for its `plan_ms` (the runtime passes
@@ -54,6 +55,37 @@ class DesignedPath:
     plan_ms: float  # how long the planner took
 
 
+@dataclass(frozen=True, slots=True)
+class PlanRequest:
+    """Everything one plan reads, frozen, so it can be designed beside the tick (`design`)."""
+
+    number: int  # the flight's requests, counted: an answer to an older one is stale
+    room: Room
+    obstacles: tuple[Box, ...]  # known and sensed when asked
+    start: Point
+    goal: Point
+    planner: PlannerParams
+    time_s: float  # since the flight started
+    reason: PathReason
+
+
+@dataclass(frozen=True, slots=True)
+class PlanAnswer:
+    """A designed plan for `request` and how long the planner took."""
+
+    request: PlanRequest
+    result: PlanResult
+    plan_ms: float
+
+
+def design(request: PlanRequest, timer: PlanTimer = no_timer) -> PlanAnswer:
+    """Run the planner on `request`: pure, and safe in a worker thread."""
+    began_s = timer()
+    result = plan_path(request.room, list(request.obstacles), request.start, request.goal,
+                       request.planner)
+    return PlanAnswer(request, result, (timer() - began_s) * 1000.0)
+
+
 class Navigator:
     """Known map, sensed obstacles, the goal and the paths designed so far."""
 
@@ -72,6 +104,7 @@ class Navigator:
         self.goal: Point = scenario.mission.goal
         self.paths: list[DesignedPath] = []
         self.last_plan: PlanResult | None = None
+        self._requests = 0
 
     @property
     def path(self) -> DesignedPath | None:
@@ -97,15 +130,23 @@ class Navigator:
     def plan(self, start: Point, time_s: float, reason: PathReason) -> DesignedPath | None:
         """Design a path from `start` to the goal around every obstacle known now; None (and
         `last_plan` says why) when the planner did not reach the goal."""
-        began_s = self._plan_timer()
-        result = plan_path(self.scenario.room, [*self.known, *self.sensed], start, self.goal,
-                           self.planner)
-        plan_ms = (self._plan_timer() - began_s) * 1000.0
+        return self.accept(design(self.request(start, time_s, reason), self._plan_timer))
+
+    def request(self, start: Point, time_s: float, reason: PathReason) -> PlanRequest:
+        """What `design` needs for a path from `start` to the goal, as the map is now."""
+        self._requests += 1
+        return PlanRequest(self._requests, self.scenario.room, (*self.known, *self.sensed),
+                           start, self.goal, self.planner, time_s, reason)
+
+    def accept(self, answer: PlanAnswer) -> DesignedPath | None:
+        """Keep a designed plan as the current path; None (and `last_plan` says why) when
+        the planner did not reach the goal."""
+        result, request = answer.result, answer.request
         self.last_plan = result
         if not result.reached:
             return None
-        designed = DesignedPath(len(self.paths) + 1, time_s, reason,
-                                self._to_goal(result.waypoints), self.goal, plan_ms)
+        designed = DesignedPath(len(self.paths) + 1, request.time_s, request.reason,
+                                self._to_goal(result.waypoints), request.goal, answer.plan_ms)
         self.paths.append(designed)
         return designed
 
@@ -124,6 +165,13 @@ class Navigator:
     def _workspace(self) -> Workspace:
         return Workspace.build(self.scenario.room, [*self.known, *self.sensed],
                                self.planner.safety_margin_m, self.planner.obstacle_spacing_m)
+
+    def body_clearance_m(self, points: np.ndarray, body_radius_m: float) -> np.ndarray:
+        """(K,) how far each (x, y) point is from every obstacle known or sensed and every
+        wall grown by `body_radius_m` (not by the planner's margin): the room to stop in."""
+        clearance: np.ndarray = self._workspace().clearance(
+            points, extra_m=body_radius_m - self.planner.safety_margin_m)
+        return clearance
 
     def free(self, x_m: float, y_m: float) -> bool:
         """Whether (x_m, y_m) is outside every safety region (a path may start there)."""

@@ -10,7 +10,7 @@ one table while the core never sees the bus or the log.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Protocol
 
 from groundstation.config import require
 from groundstation.flight.estimator import EstimatorParams
@@ -30,11 +30,9 @@ class MissionParams:
     cruise_speed_mps: float = 0.3  # speed of the reference along the designed path
     settle_radius_m: float = 0.3  # progress is not watched this close to the goal
     arrival_hover_s: float = 2.0  # hover at the goal this long before landing
-    # An operator abort: "emergency" stops the motors at once (the AR.Drone's emergency, a
-    # MAVLink force-disarm); "land" hovers `abort_hover_s`, then lands. `cmd/land` is the
-    # controlled landing either way.
-    abort_action: Literal["emergency", "land"] = "emergency"
-    abort_hover_s: float = 2.0  # with abort_action = "land": hover this long, then land
+    # An operator abort holds position this long, then lands; stopping the motors is the
+    # operator's confirmed kill (the link's emergency), never an abort.
+    abort_hover_s: float = 2.0
     no_path_land_after_s: float = 10.0  # NO_PATH hovers this long for a new goal, then lands
     land_timeout_s: float = 20.0  # the link's land call, answer and descent
     mission_timeout_s: float = 300.0  # from take-off: land when the mission takes longer

@@ -24,6 +24,10 @@ from dataclasses import dataclass
 
 from groundstation.config import require
 
+LOSS_REASONS = frozenset({"localization_lost", "telemetry_lost", "geofence_breach"})
+"""The reasons that take the pose or the link away (a HOVER or a LAND): once they are over,
+the mission decides afresh from where the drone is (`FlightCore`), never from before."""
+
 
 class Action(enum.IntEnum):
     NONE = 0

@@ -20,7 +20,7 @@ from typing import Literal
 from groundstation.control.follower import FollowerStatus
 from groundstation.flight.estimator import Estimate
 from groundstation.flight.events import FlightEvent
-from groundstation.flight.navigator import DesignedPath
+from groundstation.flight.navigator import DesignedPath, PlanAnswer, PlanRequest
 from groundstation.flight.obstacle_map import Box
 from groundstation.flight.safety import Verdict
 from groundstation.localization.fix import Fix
@@ -80,6 +80,7 @@ class TickInputs:
     actions: Sequence[ActionResult] = ()
     frames_received: int = 0  # camera frames received so far (the pre-flight check)
     link_connected: bool = True
+    plans: Sequence[PlanAnswer] = ()  # plans designed beside the tick (`TickOutput.plan`)
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,6 +135,7 @@ class TickOutput:
     newest_fix_capture_s: float | None  # capture time of the newest fix used this tick
     done: bool  # the flight is over: stop the loop
     snapshot: TickSnapshot
+    plan: PlanRequest | None = None  # design this beside the tick, answer in `plans`
 
     @property
     def obstacles_changed(self) -> bool:

@@ -90,9 +90,10 @@ class CameraModel:
         for name in ("cx_px", "cy_px"):
             require(math.isfinite(getattr(self, name)), name, "must be finite")
         require(
-            len(self.distortion) == 5 and all(math.isfinite(k) for k in self.distortion),
+            # A calibrated lens's coefficients are of order 1; |k| > 100 is a typo.
+            len(self.distortion) == 5 and all(abs(k) <= 100 for k in self.distortion),
             "distortion",
-            "must be five finite numbers (k1, k2, p1, p2, k3)",
+            "must be five numbers (k1, k2, p1, p2, k3) within +-100",
         )
 
     @property

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from groundstation.config import build, read_toml
+from groundstation.config import build, read_config, read_toml
 from groundstation.errors import ConfigError
 from groundstation.localization.camera import CameraModel
 from groundstation.localization.localizer import LocalizerParams
@@ -32,7 +32,7 @@ def load_localization(path: str | Path | None) -> LocalizationConfig:
     """The `[localization]` tables of config file `path` (the defaults when None)."""
     if path is None:
         return LocalizationConfig()
-    document = read_toml(path)
+    document = read_config(path)
     return build(
         LocalizationConfig, document.get("localization", {}), source=str(path), where="localization"
     )

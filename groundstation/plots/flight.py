@@ -22,7 +22,7 @@ from groundstation.flight.navigator import touched_unknown
 from groundstation.flight.obstacle_map import Box
 from groundstation.flight.tick_io import AIRBORNE
 from groundstation.planning.geometry import Point
-from groundstation.plots.room import SENSED_RGB, PathLayer, room_figure
+from groundstation.plots.room import SENSED_RGB, PathLayer, room_figure, save_figure
 from groundstation.runtime.records import scenario_from_snapshot
 from groundstation.scenario import Scenario
 
@@ -88,4 +88,4 @@ def save_flight_png(path: str | Path, records: Sequence[Mapping[str, Any]], *,
     for box in sensed:
         ax.add_patch(Rectangle((box.x_m, box.y_m), box.width_m, box.depth_m, fill=False,
                                edgecolor=SENSED_RGB, linewidth=1.2, linestyle="--", zorder=4.5))
-    figure.savefig(path, dpi=dpi, format="png")
+    save_figure(figure, path, dpi=dpi, format="png")

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from pathlib import Path
+from typing import Any, Literal
 
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import FancyBboxPatch, Rectangle
 
+from groundstation.errors import InputError
 from groundstation.planning.geometry import Point
 from groundstation.scenario import Scenario
 
@@ -146,3 +148,15 @@ def room_figure(
               title=title)
     figure.tight_layout()
     return figure
+
+
+def save_figure(figure: Figure, path: str | Path, **options: Any) -> None:
+    """`figure.savefig(path, ...)`; a file that cannot be written (a folder, a missing folder,
+    a full disk) is an `InputError` naming it, and what was begun of it is removed."""
+    try:
+        figure.savefig(path, **options)
+    except OSError as exc:
+        begun = Path(path)
+        if begun.is_file() and not begun.is_symlink():
+            begun.unlink()
+        raise InputError(f"{path}: cannot write the figure: {exc.strerror or exc}") from None

@@ -43,6 +43,7 @@ from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
 from groundstation.errors import GroundstationError, LinkTimeoutError
 from groundstation.flight.core import FlightCore
+from groundstation.flight.navigator import PlanAnswer, PlanRequest, design
 from groundstation.flight.tick_io import (
     AIRBORNE,
     ActionResult,
@@ -64,6 +65,7 @@ from groundstation.runtime.params import RuntimeParams
 from groundstation.runtime.records import (
     LOG_SCHEMA,
     event_record,
+    log_failure_event,
     obstacles_record,
     path_record,
     scenario_snapshot,
@@ -167,6 +169,7 @@ class FlightRuntime:
         self._inbox: CommandInbox | None = None
         self._action: asyncio.Task[None] | None = None
         self._results: list[ActionResult] = []
+        self._plans: list[PlanAnswer] = []  # designed beside the tick, for the next one
         self.localization_errors = 0
         self.skipped_ticks = 0
         self.link_counters: Mapping[str, int] = {}
@@ -186,7 +189,7 @@ class FlightRuntime:
                 raise LinkTimeoutError(f"no drone connected within {wall_s:g} s") from None
             core = FlightCore(self.scenario, self.params, self.control, self.plant,
                               self.planner, start_s=self.clock.now_s(),
-                              plan_timer=time.perf_counter)
+                              plan_timer=time.perf_counter, plan_beside=not self._inline)
             self._write(self._header_record(), force=True)
             if self.bus is not None:
                 self._inbox = self.bus.serve_commands(self.params.vehicle, core.goal_problem)
@@ -320,6 +323,11 @@ class FlightRuntime:
                 return
             k += 1
 
+    async def _design(self, request: PlanRequest) -> None:
+        """A re-plan costs more than a tick: it runs in a worker thread, the core holds the
+        drone meanwhile and gets the answer at the first tick after it is done."""
+        self._plans.append(await asyncio.to_thread(design, request, time.perf_counter))
+
     def _gather(self, now_s: float) -> TickInputs:
         if self._inline:
             frames = self._frames.drain()
@@ -330,7 +338,9 @@ class FlightRuntime:
         while self._inbox is not None and (command := self._inbox.poll()) is not None:
             commands.append(command)
         results, self._results = self._results, []
+        plans, self._plans = self._plans, []
         return TickInputs(
+            plans=plans,
             now_s=now_s,
             telemetry=self._telemetry.drain(),
             fixes=fixes,
@@ -355,6 +365,8 @@ class FlightRuntime:
                 self._action.cancel()  # a landing supersedes a take-off still running
             self._action = group.create_task(self._run_action(out.request),
                                              name=f"link-{out.request}")
+        if out.plan is not None:
+            group.create_task(self._design(out.plan), name=f"plan-{out.plan.number}")
         for event in out.events:
             self._write(event_record(event))
             self._publish("events", schema.event_payload(
@@ -382,12 +394,19 @@ class FlightRuntime:
             self.bus.publish(schema.topic_key(self.params.vehicle, topic), payload)
 
     def _write(self, record: Mapping[str, Any], *, force: bool = False) -> None:
-        if self.log_writer is None:
+        writer = self.log_writer
+        if writer is None:
             return
         now = time.monotonic()  # the 100 ms flush is about losing records, so wall time
-        self.log_writer.append(record, now)
+        writer.append(record, now)
         if force:
-            self.log_writer.flush(now)
+            writer.flush(now)
+        if (failure := writer.new_failure()) is not None:  # the flight goes on (R15)
+            event = log_failure_event(float(record.get("t_s") or 0.0), failure)
+            writer.append(event_record(event), now, pin=True)
+            self._publish("events", schema.event_payload(
+                vehicle=self.params.vehicle, time_s=event.time_s, unix_time_s=time.time(),
+                kind=event.kind, message=event.message, details=event.details))
 
     def _header_record(self) -> dict[str, Any]:
         return {

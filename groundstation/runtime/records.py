@@ -32,6 +32,7 @@ from groundstation.flight.navigator import DesignedPath
 from groundstation.flight.tick_io import ObstacleUpdate, TickOutput
 from groundstation.planning.geometry import BoxLike
 from groundstation.planning.params import PlannerParams
+from groundstation.runtime.flight_log import RING_S
 from groundstation.scenario import Mission, Obstacle, Room, Scenario, Sensing
 
 LOG_SCHEMA = "groundstation.flight_log/1"
@@ -153,6 +154,13 @@ def truth_records(points: Iterable[TruePose], flight_time_s: Callable[[float], f
     records.append({"kind": "truth_score", "t_s": flight_time_s(score_time_s),
                     **{k: score[k] for k in TRUTH_SCORE_KEYS}})
     return records
+
+
+def log_failure_event(time_s: float, failure: str) -> FlightEvent:
+    """The one event saying the flight log stopped writing to disk (reliability plan, R15)."""
+    return FlightEvent(time_s, "failsafe", f"flight log: writing failed ({failure}): from "
+                       f"here on only the last {RING_S:g} s are kept, written at the end",
+                       {"failure": failure})
 
 
 def event_record(event: FlightEvent) -> dict[str, Any]:

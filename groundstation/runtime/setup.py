@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from groundstation.config import build, read_toml
+from groundstation.config import build, read_config
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
 from groundstation.localization.localizer import Localizer
@@ -52,7 +52,7 @@ def _layered(cls: type[T], table: str, config: dict[str, Any], config_source: st
 
 def load_setup(scenario_path: str | Path, config_path: str | Path | None = None) -> FlightSetup:
     """The flight of `scenario_path`, with `config_path`'s tables under the scenario's."""
-    config = read_toml(config_path) if config_path is not None else {}
+    config = read_config(config_path) if config_path is not None else {}
     source = str(config_path) if config_path is not None else "defaults"
     base_planner = load_planner_defaults(config_path) if config_path is not None else None
     scenario = load_scenario(scenario_path, base_planner)

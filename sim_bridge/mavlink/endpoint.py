@@ -2,15 +2,24 @@
 
 `open_mavlink` binds one `UdpSocket` and serves a `MavlinkVehicle` (the firmware's rules,
 `sim_bridge.mavlink.firmware`) there; `UdpEndpoint` is what the runner schedules, describes
-and counts.
+and counts. With `--mavlink-signing-key PATH` the vehicle signs and verifies MAVLink 2
+(`groundstation.link.mavlink.signing`), its timestamp persisted beside the key on close.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from groundstation.cli_args import port_number
+from groundstation.link.mavlink.signing import (
+    SigningKey,
+    first_timestamp,
+    load_key,
+    save_timestamp,
+)
 from sim_bridge.drone import SimDrone
 from sim_bridge.mavlink.firmware import MavlinkVehicle
 from sim_bridge.protocols import Address, VideoStream, add_bind_argument, parse_address
@@ -24,6 +33,7 @@ class UdpEndpoint:
 
     vehicle: MavlinkVehicle
     socket: UdpSocket
+    signing: SigningKey | None = None
 
     @property
     def address(self) -> Address:
@@ -39,9 +49,10 @@ class UdpEndpoint:
         host, port = self.address
         gcs = self.vehicle.gcs
         to = f", telemetry to {gcs[0]}:{gcs[1]}" if gcs is not None else ""
+        signed = f", signed with {self.signing.path}" if self.signing is not None else ""
         return [
             f"mavlink: udp {host}:{port}, system {self.vehicle.system_id} "
-            f"component {self.vehicle.component_id}{to}"
+            f"component {self.vehicle.component_id}{to}{signed}"
         ]
 
     def counters(self) -> dict[str, int]:
@@ -49,6 +60,8 @@ class UdpEndpoint:
 
     def close(self) -> None:
         self.socket.close()
+        if self.signing is not None:
+            save_timestamp(self.signing, self.vehicle.signing_timestamp)
 
 
 async def open_mavlink(
@@ -58,12 +71,16 @@ async def open_mavlink(
     gcs: Address | None,
     now: Callable[[], float],
     video: VideoStream | None = None,
+    signing: SigningKey | None = None,
 ) -> UdpEndpoint:
     """Bind `bind` (port 0: any free one) and serve the vehicle there. OSError if busy."""
+    timestamp = first_timestamp(signing, time.time()) if signing is not None else 0
     socket = await bind_udp(*bind)
-    vehicle = MavlinkVehicle(sim, send=socket.send, now=now, gcs=gcs, video=video)
+    vehicle = MavlinkVehicle(sim, send=socket.send, now=now, gcs=gcs, video=video,
+                             signing_key=signing.secret if signing is not None else None,
+                             signing_timestamp=timestamp)
     socket.receive_with(vehicle.receive_datagram)
-    return UdpEndpoint(vehicle, socket)
+    return UdpEndpoint(vehicle, socket, signing)
 
 
 # ----- the command line's protocol entry (see sim_bridge.protocols) ------------------------
@@ -77,7 +94,7 @@ DEFAULT_GCS = ("127.0.0.1", 14550)
 def add_arguments(group: argparse._ArgumentGroup) -> None:
     group.add_argument(
         "--mavlink-port",
-        type=int,
+        type=port_number,
         default=DEFAULT_VEHICLE_PORT,
         metavar="PORT",
         help=f"UDP port the vehicle listens on (default {DEFAULT_VEHICLE_PORT}; 0: any free)",
@@ -91,15 +108,24 @@ def add_arguments(group: argparse._ArgumentGroup) -> None:
         help="ground-station address telemetry is sent to (default 127.0.0.1:14550); "
         "every peer that talks to the vehicle gets it too",
     )
+    group.add_argument(
+        "--mavlink-signing-key",
+        metavar="PATH",
+        default=None,
+        help="sign MAVLink 2 with the 32-byte key in PATH (owner-only permissions) and obey "
+        "only frames signed with it (default: unsigned)",
+    )
 
 
 async def open_endpoint(
     args: argparse.Namespace, sim: SimDrone, runner: Runner, video: VideoStream | None
 ) -> UdpEndpoint:
+    signing = load_key(args.mavlink_signing_key) if args.mavlink_signing_key else None
     return await open_mavlink(
         sim,
         bind=(args.mavlink_bind, args.mavlink_port),
         gcs=args.mavlink_gcs,
         now=runner.sync,
         video=video,
+        signing=signing,
     )

@@ -12,6 +12,12 @@ station's names) add up per datagram: `rx_datagrams == accepted + rejections`. A
 addressed to another system or component is the vehicle's own rule: not executed, counted
 `rx_wrong_target` (a frame the codec accepted).
 
+Who is obeyed, like ArduPilot's SYSID_MYGCS: MANUAL_CONTROL, COMMAND_LONG and the GCS
+heartbeat that feeds the link-loss failsafe are taken only from the configured ground-station
+system id (`[sim.mavlink] gcs_system_id`, 255 by default); any other sender's are ignored and
+counted `rx_not_my_gcs`. With a signing key (`signing_key`), the codec reads only frames signed
+with it and every frame sent is signed.
+
 Addressing, like SITL: telemetry goes to the configured ground-station address and to every
 peer that sent a valid MAVLink frame in the last `peer_timeout_s`.
 
@@ -41,7 +47,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.mavlink.codec import AXIS_FULL_SCALE, AXIS_UNUSED, MavlinkCodec
+from groundstation.link.mavlink.codec import (
+    AXIS_FULL_SCALE,
+    AXIS_UNUSED,
+    MavlinkCodec,
+    enable_signing,
+)
 from groundstation.types import Command
 from sim_bridge.drone import CommandOutcome, CommandVerdict, SimDrone, VehiclePhase
 from sim_bridge.protocols import Address, VideoStream
@@ -133,8 +144,11 @@ class MavlinkVehicle:
         now: Callable[[], float],
         gcs: Address | None,
         video: VideoStream | None = None,
+        signing_key: bytes | None = None,
+        signing_timestamp: int = 0,
     ) -> None:
-        """`now()` brings the world up to the present and returns it (the runner's `sync`)."""
+        """`now()` brings the world up to the present and returns it (the runner's `sync`);
+        `signing_key`: sign and verify with it, from `signing_timestamp` on."""
         self.sim = sim
         self._send = send
         self._now = now
@@ -144,11 +158,17 @@ class MavlinkVehicle:
         cfg = sim.config
         self.system_id, self.component_id = cfg.system_id, cfg.component_id
         self._codec = MavlinkCodec(sysid=self.system_id, compid=self.component_id,
-                                   whitelist=HANDLED, accept_signed=True, accounting="datagram")
+                                   whitelist=HANDLED, accept_signed=True, accounting="datagram",
+                                   signing_key=signing_key,
+                                   signing_timestamp=signing_timestamp)
         self.counters = self._codec.counters  # tx_frames: every frame sent, to each peer
         self.rx_wrong_target = 0
+        self.rx_not_my_gcs = 0
+        self._signed = signing_key is not None
         self.tx_errors = 0
         self._encoder = _Encoder(self.system_id, self.component_id, self._broadcast)
+        if signing_key is not None:
+            enable_signing(self._encoder.mav, signing_key, signing_timestamp)
         rates = cfg.mavlink
         defaults: dict[int, float | None] = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: _interval(rates.heartbeat_rate_hz),
@@ -198,20 +218,29 @@ class MavlinkVehicle:
         """Handle one datagram from `addr`; never raises for bad data (it is counted)."""
         valid: list[bytes] = []
         frames = self._codec.decode_datagram(data, valid.append)
-        if not valid:  # a sender becomes a peer by any valid frame, read or not
+        # A sender becomes a peer by any valid frame, read or not; when signing, only by a
+        # frame signed with the key (an unsigned stranger gets no telemetry).
+        if not (frames if self._signed else valid):
             return
         now = self._now()
         self._peers[addr] = now
         for frame in frames:
             message = frame.message
             kind = message.get_type()
-            if kind == "HEARTBEAT":
+            if frame.sysid != self.sim.config.mavlink.gcs_system_id:
+                self.rx_not_my_gcs += 1  # a stranger: heard (a peer), never obeyed
+            elif kind == "HEARTBEAT":
                 if message.type == mavlink.MAV_TYPE_GCS:
                     self.sim.note_gcs_heartbeat()
             elif kind == "MANUAL_CONTROL":
                 self._manual_control(message)
             else:  # COMMAND_LONG, the last of `HANDLED`
                 self._command_long(message, now)
+
+    @property
+    def signing_timestamp(self) -> int:
+        """The next outgoing signing timestamp (persist it when the vehicle stops)."""
+        return int(self._encoder.mav.signing.timestamp)
 
     def _for_us(self, system: int, component: int | None = None) -> bool:
         """Addressed to this vehicle (0: to every one); if not, counted `rx_wrong_target`."""
@@ -446,4 +475,4 @@ class MavlinkVehicle:
 
     def counters_dict(self) -> dict[str, int]:
         return {**self.counters.as_dict(), "rx_wrong_target": self.rx_wrong_target,
-                "tx_errors": self.tx_errors}
+                "rx_not_my_gcs": self.rx_not_my_gcs, "tx_errors": self.tx_errors}

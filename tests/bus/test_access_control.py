@@ -1,26 +1,31 @@
-"""R9 in small: default-deny access control on the command keys, through `zenoh_config_file`.
+"""R9: default-deny access control on the command keys, through `zenoh_config_file`.
 
 The ground station requires user-password authentication; `operator` may command, `viewer`
 may only watch. Every command comes from its own session (the ground station's own session
-would skip the rules). The full R9 counts are for the runtime's suite; here 50 of each.
+would skip the rules) and is signed with the operator key, so what refuses the viewer here
+is zenoh's access control alone. The plan's figures: 1,000 unauthorised attempts of each
+kind, 0 delivered; 1,000 authorised, 1,000 delivered; a wrong password is an error within 2 s.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import time
 from pathlib import Path
 
 import pytest
 import zenoh
 
-from groundstation.bus import schema
-from groundstation.bus.zenoh_bus import ZenohBus
+from groundstation.bus import credential, schema
+from groundstation.bus.settings import BusParams
+from groundstation.bus.zenoh_bus import ZenohBus, open_session
+from groundstation.errors import ConfigError
 from tests.bus.test_schema import GOAL
-from tests.bus.zenoh_fixtures import Collector, bus_params, query
+from tests.bus.zenoh_fixtures import Collector, bus_params, query, signed
 from tests.support.ports import free_tcp_port
 
-ATTEMPTS = 50
+ATTEMPTS = 1000
 
 ACL = """{
   transport: { auth: { usrpwd: { user: "gs", password: "gs-secret", dictionary_file: %s } } },
@@ -66,10 +71,13 @@ async def test_only_the_operator_commands_and_a_wrong_password_never_connects(
         tmp_path: Path) -> None:
     port = free_tcp_port()
     params = bus_params(port, zenoh_config_file=str(write_config(tmp_path)),
-                        command_queue_size=ATTEMPTS)
+                        command_queue_size=ATTEMPTS, command_rate_hz=1e6,
+                        command_burst=ATTEMPTS)  # the rate limit is not what is tested here
     async with ZenohBus(params) as bus:
         inbox = bus.serve_commands("drone1")
         key = schema.command_key("drone1", "goal")
+        operator_key = credential.load_or_create_key(credential.default_key_path())
+        goal = json.loads(GOAL)
         results: dict[str, tuple[int, int, bool]] = {}
         for who, user, password in [("operator", "operator", "op-secret"),
                                     ("viewer", "viewer", "view-secret"),
@@ -84,7 +92,8 @@ async def test_only_the_operator_commands_and_a_wrong_password_never_connects(
                 bus.publish(schema.topic_key("drone1", "state"), {"schema": schema.STATE})
                 replies = 0
                 for _ in range(ATTEMPTS):
-                    replies += len(await query(s, key, GOAL))
+                    replies += len(await query(s, key, signed("drone1", "goal", goal,
+                                                              key=operator_key)))
                 await asyncio.sleep(0.1)
                 subscriber.undeclare()  # type: ignore[no-untyped-call]
                 results[who] = (replies, heard.count(), bool(s.info.peers_zid()))
@@ -99,3 +108,21 @@ async def test_only_the_operator_commands_and_a_wrong_password_never_connects(
     assert results["no credentials"] == (0, 0, False)
     assert results["wrong password"] == (0, 0, False)
     assert delivered == ATTEMPTS  # only the operator's commands reached the runtime
+
+
+@pytest.mark.realtime
+async def test_a_wrong_password_is_an_error_within_2_s(tmp_path: Path) -> None:
+    """The alarm R9 asks for: zenoh.open does not raise for a refused authentication, so the
+    command tool's session (`open_session(fail_fast=True)`) waits for the peer, at most 2 s."""
+    port = free_tcp_port()
+    params = bus_params(port, zenoh_config_file=str(write_config(tmp_path)))
+    guess = tmp_path / "guess.json5"
+    guess.write_text(json.dumps({"transport": {"auth": {"usrpwd": {"user": "operator",
+                                                                    "password": "guess"}}}}))
+    client = BusParams(listen=(), connect=(f"tcp/127.0.0.1:{port}",), mode="client",
+                       zenoh_config_file=str(guess))
+    async with ZenohBus(params):
+        start_s = time.monotonic()
+        with pytest.raises(ConfigError, match="cannot open a session"):
+            await asyncio.to_thread(open_session, client, fail_fast=True)
+        assert time.monotonic() - start_s < 2.0

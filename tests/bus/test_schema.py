@@ -10,7 +10,7 @@ import pytest
 
 from groundstation.bus import schema
 from groundstation.errors import InputError
-from groundstation.types import OperatorAbort, OperatorGoal, OperatorLand
+from groundstation.types import OperatorAbort, OperatorGoal, OperatorKill, OperatorLand
 
 TICK = schema.TickFigures(count=150, overruns=1, compute_ms_p50=2.5, compute_ms_p99=8.25,
                           latency_ms_p99=None)
@@ -104,12 +104,24 @@ def test_valid_commands() -> None:
     ("land", b'{"schema": "groundstation.cmd.goal/1"}', "'groundstation.cmd.land/1'"),
     ("abort", b'{"schema": "groundstation.cmd.abort/1", "now": true}', "unknown field(s) 'now'"),
     ("goal", b" " * 5000, "at most 4096"),
+    ("goal", b"[" * 4000, "nests deeper than 4"),  # was a RecursionError, no reply
+    ("goal", b'{"a": ' * 500 + b"1" + b"}" * 500, "nests deeper than 4"),
+    ("kill", b'{"schema": "groundstation.cmd.kill/1"}', '"confirm": "kill"'),
+    ("kill", b'{"schema": "groundstation.cmd.kill/1", "confirm": true}', '"confirm": "kill"'),
 ])
 def test_bad_commands_are_refused_with_the_reason(kind: schema.CommandKind,
                                                   payload: bytes | None, reason: str) -> None:
     verdict = schema.parse_command(kind, "d", payload)
     assert isinstance(verdict, schema.Rejection)
     assert reason in verdict.reason
+
+
+def test_brackets_inside_strings_do_not_count_as_nesting() -> None:
+    payload = (b'{"schema": "groundstation.cmd.goal/1", "x_m": 1, "y_m": 2, '
+               b'"request_id": "[[[[[[\\"[["}')
+    assert schema.parse_command("goal", "d", payload) == OperatorGoal("d", 1.0, 2.0, '[[[[[["[[')
+    confirmed = b'{"schema": "groundstation.cmd.kill/1", "confirm": "kill", "request_id": "k"}'
+    assert schema.parse_command("kill", "d", confirmed) == OperatorKill("d", "k")
 
 
 def test_a_rejection_keeps_the_request_id_when_it_could_read_it() -> None:

@@ -16,7 +16,7 @@ from groundstation.config import build
 from groundstation.errors import ConfigError
 from groundstation.types import OperatorAbort, OperatorGoal, OperatorLand
 from tests.bus.test_schema import GOAL, report
-from tests.bus.zenoh_fixtures import Collector, bus_params, other_session, query
+from tests.bus.zenoh_fixtures import Collector, bus_params, other_session, query, signed
 from tests.support.ports import free_tcp_port
 
 
@@ -69,13 +69,15 @@ async def test_commands_are_queued_and_answered() -> None:
         session = await asyncio.to_thread(other_session, port)
         try:
             await asyncio.sleep(0.3)
-            replies = await query(session, "groundstation/drone1/cmd/goal", GOAL)
+            replies = await query(session, "groundstation/drone1/cmd/goal",
+                                  signed("drone1", "goal", json.loads(GOAL)))
             assert replies == [{"schema": "groundstation.cmd_reply/1", "vehicle": "drone1",
                                 "command": "goal", "accepted": True, "reason": "",
                                 "request_id": "r1"}]
             assert inbox.poll() == OperatorGoal("drone1", 3.0, 2.5, "r1")
             assert inbox.poll() is None
-            [land] = await query(session, "groundstation/drone1/cmd/land", None)
+            [land] = await query(session, "groundstation/drone1/cmd/land",
+                                 signed("drone1", "land", {}))
             assert land["accepted"]
             assert await asyncio.wait_for(inbox.get(), 1.0) == OperatorLand("drone1")
         finally:
@@ -93,10 +95,11 @@ async def test_malformed_and_refused_commands_get_their_reason() -> None:
         session = await asyncio.to_thread(other_session, port)
         try:
             await asyncio.sleep(0.3)
-            far = b'{"schema": "groundstation.cmd.goal/1", "x_m": 9, "y_m": 1}'
+            far = signed("drone1", "goal", {"schema": "groundstation.cmd.goal/1", "x_m": 9,
+                                            "y_m": 1})
+            half = signed("drone1", "goal", {"schema": "groundstation.cmd.goal/1", "x_m": 1})
             for payload, reason in [(far, "outside the room"), (b"{nope", "not JSON"),
-                                    (b'{"schema": "groundstation.cmd.goal/1", "x_m": 1}',
-                                     "missing field 'y_m'")]:
+                                    (half, "missing field 'y_m'")]:
                 [reply] = await query(session, "groundstation/drone1/cmd/goal", payload)
                 assert reply["accepted"] is False and reason in reply["reason"]
             assert inbox.poll() is None
@@ -114,12 +117,13 @@ async def test_a_full_queue_refuses_goals_but_never_a_stop() -> None:
         try:
             await asyncio.sleep(0.3)
             key = "groundstation/drone1/cmd/"
+            goal = json.loads(GOAL)
             for _ in range(2):
-                [ok] = await query(session, key + "goal", GOAL)
+                [ok] = await query(session, key + "goal", signed("drone1", "goal", goal))
                 assert ok["accepted"]
-            [busy] = await query(session, key + "goal", GOAL)
+            [busy] = await query(session, key + "goal", signed("drone1", "goal", goal))
             assert not busy["accepted"] and "busy" in busy["reason"]
-            [stop] = await query(session, key + "abort", None)
+            [stop] = await query(session, key + "abort", signed("drone1", "abort", {}))
             assert stop["accepted"]
         finally:
             session.close()  # type: ignore[no-untyped-call]
@@ -138,7 +142,8 @@ async def test_a_session_in_the_same_process_goes_through_the_queryable() -> Non
             await asyncio.sleep(0.3)
             [reply] = await query(session, "groundstation/drone1/cmd/abort", b"[]")
             assert not reply["accepted"] and "JSON object" in reply["reason"]
-            [reply] = await query(session, "groundstation/drone1/cmd/abort", b"")
+            [reply] = await query(session, "groundstation/drone1/cmd/abort",
+                                  signed("drone1", "abort", {}))
             assert reply["accepted"]
         finally:
             session.close()  # type: ignore[no-untyped-call]

@@ -91,7 +91,24 @@ def test_bad_arguments_are_one_line_errors(tmp_path: Path, capsys: pytest.Captur
 def test_replay_refuses_what_is_not_a_flight_log(tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
     log = tmp_path / "other.jsonl"
-    log.write_text('{"kind": "tick", "t_s": 0}\n')
+    log.write_text('{"kind": "event", "t_s": 0}\n')
     assert main(["replay", str(log)]) == 2
     assert "not a flight log" in capsys.readouterr().err
     assert main(["replay", str(CONFIGS / "fig14_room.toml")]) == 2
+
+
+@pytest.mark.parametrize(("tick", "message"), [
+    ('{"kind":"tick","t_s":0.1,"timing":{"compute_ms":1,"latency_ms":null,"overrun":false}}',
+     "a 'tick' record: no field 'phase'"),
+    ('{"kind":"tick","t_s":"0.1","phase":"landed"}', "field 't_s' is missing or of the wrong"),
+    ('{"kind":"tick","t_s":NaN,"phase":"landed"}', "log.jsonl:2: not a flight-log record"),
+    ('{"kind":"path","t_s":0.1,"reason":"plan","waypoints":[["a",1]]}', "field 'waypoints'"),
+])
+def test_replay_of_a_log_with_bad_records_is_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], tick: str, message: str) -> None:
+    """Each was a traceback (KeyError, TypeError) or a NaN accepted (issue 11, finding 10)."""
+    log = tmp_path / "log.jsonl"
+    log.write_text('{"kind":"header","t_s":0}\n' + tick + "\n")
+    assert main(["replay", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err

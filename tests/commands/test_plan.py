@@ -107,7 +107,7 @@ def test_unsensed_unknown_obstacles_stay_black(tmp_path: Path,
         (["plan", str(CONFIGS / "doorway.toml"), "--config", "missing-lab.toml"],
          "missing-lab.toml: cannot read"),
         (["plan", str(CONFIGS / "doorway.toml"), "--png", "/nonexistent/dir/x.png"],
-         "cannot write /nonexistent/dir/x.png"),
+         "/nonexistent/dir/x.png: cannot write the figure"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_no_traceback(args: list[str], expected: str) -> None:

@@ -23,6 +23,7 @@ from groundstation.types import (
     OperatorAbort,
     OperatorCommand,
     OperatorGoal,
+    OperatorKill,
     OperatorLand,
     Telemetry,
 )
@@ -143,7 +144,7 @@ def test_land_and_abort_from_the_operator() -> None:
     assert (m.phase, out.request, m.outcome) == (Phase.LANDING, "land", "operator_land")
     assert m.goal_problem(OperatorGoal("drone1", 2.0, 2.0)) is not None  # no goals now
 
-    m = mission(abort_action="land", abort_hover_s=1.0)
+    m = mission(abort_hover_s=1.0)
     t = airborne(m)
     step(m, t + TICK_S, flying=True, commands=(OperatorAbort("drone1"),))
     assert m.phase is Phase.ABORT
@@ -152,13 +153,24 @@ def test_land_and_abort_from_the_operator() -> None:
     assert m.outcome == "aborted"
 
 
-def test_abort_is_an_emergency_stop_by_default() -> None:
+def test_abort_holds_and_lands_and_only_a_kill_stops_the_motors() -> None:
+    """R14: an abort is "stop moving now" (before, it stopped the motors in the air by
+    default); the flight termination is the operator's separate, confirmed kill."""
     m = mission()
     t = airborne(m)
     out = step(m, t + TICK_S, flying=True, commands=(OperatorAbort("drone1"),))
-    assert (m.phase, out.request, m.outcome) == (Phase.LANDING, "emergency", "aborted")
+    assert (m.phase, out.request) == (Phase.ABORT, None)
+    assert out.command is not None and math.hypot(out.command.forward, out.command.left) < 0.2
+    requests = [step(m, t + k * TICK_S, flying=True).request for k in range(2, 60)]
+    assert "emergency" not in requests and requests.count("land") == 1
+
+    m = mission()
+    t = airborne(m)
+    out = step(m, t + TICK_S, flying=True, commands=(OperatorKill("drone1", "k1"),))
+    assert (m.phase, out.request, m.outcome) == (Phase.LANDING, "emergency", "killed")
+    assert any(e.kind == "command" and e.details["request_id"] == "k1" for e in out.events)
     m.step(TickInputs(now_s=t + 2 * TICK_S, actions=[ActionResult("emergency", True)]))
-    assert m.phase is Phase.LANDED and m.outcome == "aborted"
+    assert m.phase is Phase.LANDED and m.outcome == "killed"
 
 
 def test_non_finite_telemetry_and_fixes_are_dropped_and_counted() -> None:

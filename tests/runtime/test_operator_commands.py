@@ -4,17 +4,25 @@ the product's. (The same over real zenoh sessions: tests/flight/test_realtime.py
 
 from __future__ import annotations
 
+import asyncio
+import json
+import threading
 from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Self
 
-from groundstation.bus.zenoh_bus import BusCounters, CommandQueue
+import pytest
+import zenoh
+
+from groundstation.bus.zenoh_bus import BusCounters, CommandQueue, ZenohBus
 from groundstation.ports import GoalCheck, JsonObject
 from groundstation.runtime.flight_loop import TickView
 from groundstation.types import OperatorAbort, OperatorGoal
 from sim_bridge.inprocess_link import LockstepEmulator
+from tests.bus.zenoh_fixtures import Collector, bus_params, other_session, signed
 from tests.runtime.lockstep import fly_lockstep
+from tests.support.ports import free_tcp_port
 
 
 class MemoryBus:
@@ -55,7 +63,9 @@ class MemoryBus:
         return [p for k, p in self.published if k == f"groundstation/drone1/{topic}"]
 
 
-async def test_goals_are_checked_then_flown_and_an_abort_stops_the_motors(tmp_path: Path) -> None:
+async def test_goals_are_checked_then_flown_and_an_abort_holds_then_lands(
+        tmp_path: Path) -> None:
+    """An abort is "stop moving now": hold, then land (it used to stop the motors)."""
     bus = MemoryBus()
     answers: dict[str, str | None] = {}
 
@@ -73,7 +83,9 @@ async def test_goals_are_checked_then_flown_and_an_abort_stops_the_motors(tmp_pa
     estimate = next(t["estimate"] for t in flown.ticks() if t["phase"] == "hover")
     assert abs(estimate["x_m"] - 1.2) < 0.05 and abs(estimate["y_m"] - 3.0) < 0.05
     assert flown.mission.outcome == "aborted" and flown.mission.reached
-    assert flown.emulator.sim.phase.value == "landed"
+    assert flown.emulator.sim.phase.value == "landed" and not flown.emulator.sim.crashed
+    phases = [t["phase"] for t in flown.ticks()]
+    assert "abort" in phases and phases.index("landing") > phases.index("abort")
     # Every tick published its state; paths and events went out as they happened.
     states = bus.on("state")
     assert len(states) == len(flown.ticks())
@@ -86,3 +98,47 @@ async def test_goals_are_checked_then_flown_and_an_abort_stops_the_motors(tmp_pa
     commands = [e["message"] for e in bus.on("events") if e["kind"] == "command"]
     assert commands == ["new goal (1.2, 3)", "abort"]
     assert bus.on("obstacles")
+
+
+@pytest.mark.realtime  # a whole lockstep flight over a real bus: about 10 s
+async def test_a_stranger_on_the_bus_cannot_drop_the_drone(tmp_path: Path) -> None:
+    """Finding 1, R13: a plain zenoh client's `cmd/abort` mid-flight stopped the motors at
+    1.2 m. Over a real bus, strangers' aborts and kills (unsigned, another key, a replayed
+    signed one) are all refused and reported, and the flight reaches its goal."""
+    port = free_tcp_port()
+    answers: list[dict[str, object]] = []
+    finished = threading.Semaphore(0)
+    sent = 0
+
+    def on_reply(reply: zenoh.Reply) -> None:
+        if reply.ok is not None:
+            answers.append(json.loads(reply.ok.payload.to_bytes()))
+
+    def stranger(view: TickView, emu: LockstepEmulator) -> None:
+        nonlocal sent
+        del emu
+        if view.phase != "follow" or sent >= 30:
+            return
+        kill = {"schema": "groundstation.cmd.kill/1", "confirm": "kill"}
+        kind, payload = [("abort", None), ("kill", json.dumps(kill).encode()),
+                         ("abort", signed("drone1", "abort", {}, key=b"x" * 32))][sent % 3]
+        sent += 1
+        session.get(f"groundstation/drone1/cmd/{kind}",
+                    zenoh.handlers.Callback(on_reply, finished.release), payload=payload)
+
+    events = Collector()
+    async with ZenohBus(bus_params(port)) as bus:
+        session = await asyncio.to_thread(other_session, port)
+        try:
+            subscriber = session.declare_subscriber("groundstation/drone1/events", events)
+            flown = await fly_lockstep(tmp_path, bus=bus, on_tick=stranger)
+            for _ in range(sent):
+                assert await asyncio.to_thread(finished.acquire, True, 5.0)
+            await asyncio.sleep(1.2)  # the last second's refusals reach their event
+            subscriber.undeclare()  # type: ignore[no-untyped-call]
+        finally:
+            session.close()  # type: ignore[no-untyped-call]
+    assert sent == 30 and len(answers) == 30 and not any(a["accepted"] for a in answers)
+    assert flown.mission.outcome == "reached" and not flown.emulator.sim.crashed
+    assert bus.counters["commands_unauthenticated"] == 30
+    assert any("refused" in e["message"] for _, e in events.samples if e["kind"] == "command")

@@ -10,21 +10,18 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import queue
-import subprocess
 import sys
-import threading
 import time
 from collections import Counter
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import pytest
 from pymavlink import mavutil
 
 from groundstation.cli import main
 from groundstation.runtime.flight_log import read_flight_log
+from tests.runtime.processes import Process
 from tests.support.paths import CONFIGS, REPO_ROOT
 from tests.support.ports import free_tcp_port, free_udp_port
 
@@ -62,54 +59,6 @@ def test_fly_in_process_in_real_time_over_udp(tmp_path: Path,
     assert seen[(255, "MANUAL_CONTROL")] >= 15 * 15
     assert seen[(1, "ATTITUDE")] >= 25 * 20 and seen[(1, "OBSTACLE_DISTANCE")] >= 100
     assert {mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, mavutil.mavlink.MAV_CMD_NAV_LAND} <= acks
-
-
-class Process:
-    """A child process whose stdout and stderr lines are collected by threads."""
-
-    def __init__(self, argv: list[str], cwd: Path) -> None:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.stdout: list[str] = []
-        self.stderr: list[str] = []
-        self._readers = [threading.Thread(target=self._read, args=(stream, sink), daemon=True)
-                         for stream, sink in ((self.proc.stdout, self.stdout),
-                                              (self.proc.stderr, self.stderr))]
-        for reader in self._readers:
-            reader.start()
-
-    def _read(self, stream: IO[str] | None, sink: list[str]) -> None:
-        assert stream is not None
-        for line in stream:
-            sink.append(line)
-            self.lines.put(line)
-
-    def wait_for_line(self, text: str, timeout_s: float) -> None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                if text in self.lines.get(timeout=0.2):
-                    return
-            except queue.Empty:
-                if self.proc.poll() is not None:
-                    break
-        raise AssertionError(f"no {text!r} within {timeout_s} s: {''.join(self.stderr)[-2000:]}")
-
-    def finish(self, timeout_s: float) -> int:
-        """Wait for the exit (killing it after `timeout_s`), read it out, close the pipes."""
-        try:
-            return self.proc.wait(timeout_s)
-        finally:
-            if self.proc.poll() is None:
-                self.proc.kill()
-                self.proc.wait(5)
-            for reader in self._readers:
-                reader.join(5)
-            for stream in (self.proc.stdout, self.proc.stderr):
-                if stream is not None:
-                    stream.close()
 
 
 def test_sim_bridge_fly_and_a_zenoh_observer_in_three_processes(tmp_path: Path) -> None:

@@ -138,7 +138,9 @@ async def test_telemetry_cut_stale_then_hover_then_land(tmp_path: Path) -> None:
 
 
 async def test_commands_cut_no_progress_and_the_vehicle_lands_itself(tmp_path: Path) -> None:
-    fault = Fault()
+    # Two seconds in: past the first re-plans around sensed obstacles (each starts a new
+    # progress window), which the room-to-stop speed near obstacles brings later.
+    fault = Fault(after_s=2.0)
 
     def cut(view: TickView, emu: LockstepEmulator) -> None:
         opened = fault.start_s is None

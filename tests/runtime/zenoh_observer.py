@@ -20,6 +20,8 @@ from typing import Any
 
 import zenoh
 
+from groundstation.bus import credential
+
 
 def open_session(endpoint: str) -> zenoh.Session:
     config = zenoh.Config()
@@ -68,10 +70,13 @@ def main() -> int:
         deadline = time.monotonic() + args.duration_s
         if args.goal is not None and hovering.wait(args.duration_s):
             landed.clear()  # from now on, the landing after the new goal
-            payload = json.dumps({"schema": "groundstation.cmd.goal/1", "x_m": args.goal[0],
-                                  "y_m": args.goal[1], "request_id": "observer"})
-            for reply in session.get(f"groundstation/{args.vehicle}/cmd/goal",
-                                     payload=payload, timeout=5.0):
+            key_expr = f"groundstation/{args.vehicle}/cmd/goal"
+            goal = {"schema": "groundstation.cmd.goal/1", "x_m": args.goal[0],
+                    "y_m": args.goal[1], "request_id": "observer"}
+            operator_key = credential.load_or_create_key(credential.default_key_path())
+            payload = json.dumps(credential.sign(operator_key, key_expr, goal,
+                                                 unix_time_s=time.time()))
+            for reply in session.get(key_expr, payload=payload, timeout=5.0):
                 if reply.ok is not None:
                     replies.append(json.loads(reply.ok.payload.to_bytes()))
         landed.wait(max(0.0, deadline - time.monotonic()))

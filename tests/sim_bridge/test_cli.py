@@ -78,6 +78,12 @@ def test_busy_camera_port(write_scenario: ScenarioWriter) -> None:
     [
         (("--lockstep",), "--lockstep needs --duration-s"),
         (("--duration-s", "-3"), "--duration-s must be a positive number"),
+        # Issue 11, finding 10: tracebacks or silently accepted before.
+        (("--mavlink-port", "99999"), "argument --mavlink-port: expected a port in 0..65535"),
+        (("--camera-port=-1",), "argument --camera-port: expected a port in 0..65535"),
+        (("--mavlink-bind", "999.1.1.1"), "argument --mavlink-bind: expected an IPv4 address"),
+        (("--mavlink-gcs", "127.0.0.1:0"), "argument --mavlink-gcs: expected HOST:PORT"),
+        (("--zenoh-connect", "tcp/127.0.0.1:99999"), "argument --zenoh-connect: expected a"),
     ],
 )
 def test_bad_options(write_scenario: ScenarioWriter, args: tuple[str, ...], fragment: str) -> None:

@@ -7,7 +7,14 @@ does, with the defaults of `MavlinkParams` (`mavlink.params`, which also parses 
 - the vehicle is the first system whose heartbeat has autopilot != MAV_AUTOPILOT_INVALID;
   entering the context waits for it at most `connect_timeout_s`, then raises
   `LinkTimeoutError` saying what was (not) heard;
-- link loss after `link_loss_s` without a vehicle heartbeat (`connected` turns False);
+- once the vehicle is heard, its address and ids are fixed: frames claiming its system id
+  from another address are counted `rx_other_address`, logged once per address and never
+  answered; only after a link loss (`link_loss_s` without a vehicle heartbeat: `connected`
+  turns False) may the same vehicle's heartbeat from a new address take over, logged and
+  counted `vehicle_moved`;
+- MAVLink 2 signing with `signing_key` (`mavlink.signing`): every frame signed, only frames
+  signed with the key read (the codec's counters say why others were not), the timestamp
+  persisted beside the key when the link closes;
 - COMMAND_LONG with COMMAND_ACK: `command_attempts` tries of `command_ack_timeout_s`, the
   `confirmation` field counting re-sends; MAV_RESULT_IN_PROGRESS waits up to
   `command_in_progress_s` for the final answer; a refusal is `CommandDeniedError` naming
@@ -45,6 +52,7 @@ from groundstation.link.mavlink.codec import (
     result_name,
 )
 from groundstation.link.mavlink.params import SCHEME, MavlinkEndpoint, MavlinkParams, parse_uri
+from groundstation.link.mavlink.signing import first_timestamp, load_key, save_timestamp
 from groundstation.link.mavlink.telemetry import TelemetryAssembler, range_reading
 from groundstation.link.mjpeg import JpegPart, MjpegReader
 from groundstation.link.stamp_clock import StampClock
@@ -58,6 +66,7 @@ log = logging.getLogger(__name__)
 
 FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
 STATUSTEXT_RECENT_S = 5.0  # a STATUSTEXT this recent explains a refusal
+MAX_REPORTED_ADDRESSES = 64  # impostor addresses logged by name; later ones only counted
 
 Params7 = tuple[float, float, float, float, float, float, float]
 
@@ -72,6 +81,8 @@ class MavlinkLinkCounters(LinkCounters):
     ack_unsolicited: int = 0  # COMMAND_ACK nobody waited for (or for another GCS)
     rate_requests_failed: int = 0
     video_uri_ignored: int = 0  # advertised camera URIs not used (unusable, or a change)
+    rx_other_address: int = 0  # frames claiming the vehicle's system id from another address
+    vehicle_moved: int = 0  # re-connections to the vehicle at a new address after link loss
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,7 +100,12 @@ class MavlinkUdpLink:
         self.params = params or MavlinkParams()
         self._tlog_path = tlog_path
         p = self.params
-        self._codec = MavlinkCodec(sysid=p.gcs_sysid, compid=p.gcs_compid)
+        self._signing_key = load_key(p.signing_key) if p.signing_key else None
+        self._codec = MavlinkCodec(
+            sysid=p.gcs_sysid, compid=p.gcs_compid,
+            signing_key=self._signing_key.secret if self._signing_key is not None else None,
+            signing_timestamp=(first_timestamp(self._signing_key, time.time())
+                               if self._signing_key is not None else 0))
         self._assembler = TelemetryAssembler(flying_altitude_m=p.flying_altitude_m)
         self._counters = MavlinkLinkCounters()
         self._clock = EventLoopClock()
@@ -105,6 +121,7 @@ class MavlinkUdpLink:
         self._last_heartbeat_s = -math.inf
         self._connected = False
         self._peer: Any = None
+        self._impostors: set[Any] = set()
         self._transport: asyncio.DatagramTransport | None = None
         self._tlog: TlogWriter | None = None
         self._tasks = LinkTasks("mavlink")
@@ -194,6 +211,8 @@ class MavlinkUdpLink:
         merged |= overwritten_counters(self._telemetry, self._parts, self._ranges)
         if self._camera is not None:
             merged |= self._camera.counters.as_dict()
+        if self._tlog is not None:
+            merged |= self._tlog.counters()
         return merged
 
     @property
@@ -386,6 +405,8 @@ class MavlinkUdpLink:
         if self._tlog is not None:
             self._tlog.close()
             self._tlog = None
+        if self._signing_key is not None:
+            save_timestamp(self._signing_key, self._codec.signing_timestamp)
         self._connected = False
 
     def _send(self, frame: bytes) -> None:
@@ -423,7 +444,9 @@ class MavlinkUdpLink:
         if frame.sysid != vehicle.sysid:
             self._counters.rx_other_system += 1
             return
-        self._peer = addr  # follow the vehicle if its address changes
+        if addr != self._peer and not self._moved(frame, addr):
+            self._report_impostor(addr)
+            return
         kind = frame.msg_type
         if kind == "COMMAND_ACK":
             self._on_ack(message)
@@ -448,6 +471,26 @@ class MavlinkUdpLink:
             if sample is not None:
                 self._counters.telemetry_samples += 1
                 self._telemetry.put(sample)
+
+    def _moved(self, frame: RxFrame, addr: Any) -> bool:
+        """After a link loss, the vehicle's own heartbeat from a new address is taken."""
+        vehicle = self._vehicle
+        if (self._connected or vehicle is None or frame.compid != vehicle.compid
+                or not is_vehicle_heartbeat(frame.message)):
+            return False
+        log.warning("MAVLink vehicle %d heard at %s after link loss (was %s): following it",
+                    vehicle.sysid, addr, self._peer)
+        self._peer = addr
+        self._counters.vehicle_moved += 1
+        return True
+
+    def _report_impostor(self, addr: Any) -> None:
+        self._counters.rx_other_address += 1
+        if addr not in self._impostors and len(self._impostors) < MAX_REPORTED_ADDRESSES:
+            self._impostors.add(addr)
+            log.warning("MAVLink frames claiming vehicle %d from %s, not its address %s: "
+                        "ignored (rx_other_address)",
+                        self._vehicle.sysid if self._vehicle else 0, addr, self._peer)
 
     def _on_vehicle_heartbeat(self, now_s: float) -> None:
         self._last_heartbeat_s = now_s

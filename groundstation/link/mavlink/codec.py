@@ -7,15 +7,22 @@ and the emulator's vehicle, `sim_bridge.mavlink.firmware`), each with its settin
 
 - `whitelist`: the messages the side reads (`WHITELIST` for the ground station); every other
   valid one is counted `rx_not_whitelisted`;
-- `accept_signed`: a signed frame is read unverified (signing keys are not configured, as
-  pymavlink does without a key) or, by default, rejected as `rx_bad_sig`;
+- `accept_signed`: without a key, a signed frame is read unverified (as pymavlink does
+  without a key) or, by default, rejected as `rx_bad_sig`;
+- `signing_key` (32 bytes, from `mavlink.signing`): with it, every frame packed is signed
+  and only frames signed with it are read: an unsigned one (MAVLink 1 included) is
+  `rx_unsigned`, a wrong signature `rx_bad_sig`, a timestamp more than a minute behind this
+  side's signing clock `rx_sig_stale`, one not newer than its stream's last (link id,
+  system, component) `rx_sig_replay`. The signature is checked before the timestamp is
+  recorded, so a forged frame cannot move a stream's clock forward (pymavlink's
+  `check_signature` records first);
 - `accounting` (`Accounting`): what one outcome counts. "frame": each *frame candidate* (a
   datagram's first byte, or the byte after the previous frame) ends in exactly one outcome and
   the good frames of a datagram are kept, so
 
     rx_frames == accepted + rx_bad_magic + rx_truncated + rx_bad_incompat + rx_unknown_msgid
-                 + rx_bad_crc + rx_bad_sig + rx_not_whitelisted + rx_decode_error
-                 + nan_dropped + rx_out_of_range
+                 + rx_bad_crc + rx_unsigned + rx_bad_sig + rx_sig_stale + rx_sig_replay
+                 + rx_not_whitelisted + rx_decode_error + nan_dropped + rx_out_of_range
 
   "datagram": a datagram is taken whole or not at all, counted once under its first rejection
   (`rx_not_whitelisted` only when no frame was read: unread frames are skipped), so the same
@@ -32,6 +39,8 @@ the NED-to-room frame maps).
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
@@ -46,7 +55,10 @@ MAGIC_V2 = 0xFD
 HEADER_V1 = 6
 HEADER_V2 = 10
 CRC_LEN = 2
-SIGNATURE_LEN = 13
+SIGNATURE_LEN = 13  # link id (1), timestamp (6), signature (6)
+SIG_BYTES = 6
+SIGNING_TICKS_PER_S = 100_000  # the signing timestamp counts 10 µs since 2015-01-01 UTC
+STALE_TICKS = 60 * SIGNING_TICKS_PER_S  # a signed frame more than a minute behind is stale
 IFLAG_SIGNED = 0x01
 
 WHITELIST: frozenset[str] = frozenset(
@@ -66,8 +78,8 @@ WHITELIST: frozenset[str] = frozenset(
 """The messages the ground station reads; every other one is counted and dropped."""
 
 Rejection = Literal["rx_bad_magic", "rx_truncated", "rx_bad_incompat", "rx_unknown_msgid",
-                    "rx_bad_crc", "rx_bad_sig", "rx_not_whitelisted", "rx_decode_error",
-                    "nan_dropped", "rx_out_of_range"]
+                    "rx_bad_crc", "rx_unsigned", "rx_bad_sig", "rx_sig_stale", "rx_sig_replay",
+                    "rx_not_whitelisted", "rx_decode_error", "nan_dropped", "rx_out_of_range"]
 """Every way a frame candidate (or a datagram) can be rejected: one counter each."""
 Outcome = Literal["accepted"] | Rejection
 
@@ -103,7 +115,10 @@ class CodecCounters:
     rx_bad_incompat: int = 0
     rx_unknown_msgid: int = 0
     rx_bad_crc: int = 0
+    rx_unsigned: int = 0  # signing on: a frame without a signature
     rx_bad_sig: int = 0
+    rx_sig_stale: int = 0  # signed more than a minute before this side's clock
+    rx_sig_replay: int = 0  # a timestamp its stream has already used
     rx_not_whitelisted: int = 0
     rx_decode_error: int = 0
     nan_dropped: int = 0
@@ -222,11 +237,19 @@ class MavlinkCodec:
 
     def __init__(self, *, sysid: int = 255, compid: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
                  whitelist: frozenset[str] = WHITELIST, accept_signed: bool = False,
-                 accounting: Accounting = "frame") -> None:
+                 accounting: Accounting = "frame", signing_key: bytes | None = None,
+                 signing_timestamp: int = 0) -> None:
+        """`signing_key`: sign and verify with it, outgoing timestamps from
+        `signing_timestamp` (`mavlink.signing.first_timestamp`)."""
         unknown = sorted(whitelist - set(_USED_FLOATS))
         if unknown:
             raise ValueError(f"whitelist names messages outside the codec's set: {unknown}")
         self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        # Decodes frames already verified here (pymavlink would check them again).
+        self._reader = mavlink.MAVLink(None)
+        self._secret = signing_key
+        if signing_key is not None:
+            enable_signing(self._mav, signing_key, signing_timestamp)
         self._whitelist = whitelist
         self._accept_signed = accept_signed
         self._on_valid: Callable[[bytes], None] | None = None
@@ -307,12 +330,16 @@ class MavlinkCodec:
         raw = bytes(data[offset:end])
         if self._on_valid is not None:
             self._on_valid(raw)
-        if signed and not self._accept_signed:  # no key is configured: it cannot be verified
+        if self._secret is not None:
+            rejection = self._signature_rejection(raw, signed)
+            if rejection is not None:
+                return rejection, end
+        elif signed and not self._accept_signed:  # no key is configured: it cannot be verified
             return "rx_bad_sig", end
         if cls.msgname not in self._whitelist:
             return "rx_not_whitelisted", end
         try:
-            message = self._mav.decode(bytearray(raw))
+            message = self._reader.decode(bytearray(raw))
         except mavlink.MAVError:
             return "rx_decode_error", end
         if not _all_finite(message):
@@ -321,6 +348,30 @@ class MavlinkCodec:
             return "rx_out_of_range", end
         out.append(RxFrame(message, raw))
         return "accepted", end
+
+    def _signature_rejection(self, raw: bytes, signed: bool) -> Rejection | None:
+        """Why a frame is not signed by our key now (None: it is; its stream moves on)."""
+        if not signed:
+            return "rx_unsigned"
+        assert self._secret is not None
+        expected = hashlib.sha256(self._secret + raw[:-SIG_BYTES]).digest()[:SIG_BYTES]
+        if not hmac.compare_digest(expected, raw[-SIG_BYTES:]):
+            return "rx_bad_sig"
+        state = self._mav.signing
+        timestamp = int.from_bytes(raw[-SIGNATURE_LEN + 1:-SIG_BYTES], "little")
+        if timestamp + STALE_TICKS < state.timestamp:
+            return "rx_sig_stale"
+        stream = (raw[-SIGNATURE_LEN], raw[5], raw[6])  # link id, system, component
+        if timestamp <= state.stream_timestamps.get(stream, -1):
+            return "rx_sig_replay"
+        state.stream_timestamps[stream] = timestamp
+        state.timestamp = max(state.timestamp, timestamp)  # as pymavlink: follow the peer
+        return None
+
+    @property
+    def signing_timestamp(self) -> int:
+        """The next outgoing signing timestamp (persist it when the link closes)."""
+        return int(self._mav.signing.timestamp)
 
     # ---- send ---------------------------------------------------------------------------
 
@@ -360,6 +411,14 @@ class MavlinkCodec:
             raise ValueError(f"{command_name(command)}: non-finite parameter in {params}")
         return self._pack(self._mav.command_long_encode(
             target_system, target_component, command, confirmation, *params))
+
+
+def enable_signing(mav: Any, secret: bytes, timestamp: int, link_id: int = 0) -> None:
+    """Sign every frame `mav` (a pymavlink MAVLink object) packs from now on."""
+    mav.signing.secret_key = secret
+    mav.signing.link_id = link_id
+    mav.signing.timestamp = timestamp
+    mav.signing.sign_outgoing = True
 
 
 def command_name(command: int) -> str:

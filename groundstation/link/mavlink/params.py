@@ -4,7 +4,8 @@
 ground-station side: vehicles and SITL send to 14550); `?mode=connect` sends to HOST:PORT
 from an ephemeral port instead. Any scalar `MavlinkParams` field may follow in the query
 (`?mode=connect&gcs_sysid=250&video_uri=http://...`); an unknown key or a bad value is a
-`ConfigError` (`link.uri`). See docs/link.md.
+`ConfigError` (`link.uri`). `?signing_key=PATH` signs the link (the
+file's checks are `mavlink.signing.load_key`'s). See docs/link.md.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ class MavlinkParams:
     flying_altitude_m: float = 0.3  # "flying" without EXTENDED_SYS_STATE
     z_mode: ZMode = "signed"  # MANUAL_CONTROL z, see mavlink.codec.ZMode
     video_uri: str = ""  # overrides the camera's VIDEO_STREAM_INFORMATION
+    signing_key: str = ""  # a MAVLink 2 signing key file (mavlink.signing); "": unsigned
     video_request_period_s: float = 1.0
     video_request_attempts: int = 5
     receive_buffer_bytes: int = 1 << 20

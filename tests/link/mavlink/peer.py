@@ -15,6 +15,8 @@ from typing import Any, Literal
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from groundstation.link.mavlink.codec import enable_signing
+
 Policy = Literal["accept", "deny", "silent", "in_progress", "unsupported"]
 
 CAMERA_COMPID = mavlink.MAV_COMP_ID_CAMERA
@@ -105,6 +107,11 @@ class MavlinkPeer:
         self._transport.close()
 
     # ---- sending ------------------------------------------------------------------------
+
+    def sign_with(self, key: bytes, timestamp: int) -> None:
+        """Sign everything sent from now on (the camera's frames too)."""
+        for mav in (self._mav, self._camera):
+            enable_signing(mav, key, timestamp)
 
     def send_raw(self, data: bytes) -> None:
         """Put bytes on the wire as they are (for fuzzing)."""

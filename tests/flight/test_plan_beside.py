@@ -1,0 +1,65 @@
+"""Finding 8 of issue 11 (the tick half): a plan is asked for in the core's output and
+answered in a later tick's inputs, the drone holding its position meanwhile, so the planner
+never runs on the tick. The core stays pure: the same answers give the same flight."""
+
+from __future__ import annotations
+
+from groundstation.control.params import ControlParams
+from groundstation.control.plant import PlantParams
+from groundstation.flight.core import FlightCore
+from groundstation.flight.navigator import PlanAnswer, design
+from groundstation.flight.tick_io import ActionResult, Phase, TickInputs, TickOutput
+from groundstation.runtime.params import RuntimeParams
+from groundstation.types import FlightState, OperatorGoal
+from tests.flight.test_core import TICK_S, fix_at, phase_of, sample, scenario, step
+
+
+def beside() -> FlightCore:
+    room = scenario()
+    return FlightCore(room, RuntimeParams(), ControlParams(), PlantParams(), room.planner,
+                      start_s=100.0, plan_beside=True)
+
+
+def tick(m: FlightCore, t_s: float, *answers: PlanAnswer,
+         goal: OperatorGoal | None = None) -> TickOutput:
+    return m.step(TickInputs(now_s=t_s, telemetry=[sample(t_s, altitude_m=1.2,
+                                                          state=FlightState.FLYING)],
+                             fixes=[fix_at(t_s)], frames_received=10, plans=answers,
+                             commands=(goal,) if goal else ()))
+
+
+def test_the_plan_is_asked_for_held_for_and_flown_when_answered() -> None:
+    m = beside()
+    step(m, 100.0, flying=False)
+    step(m, 100.0 + TICK_S, flying=False)
+    out = step(m, 100.0 + 2 * TICK_S, flying=True, actions=(ActionResult("takeoff", True),))
+    asked = out.plan
+    assert asked is not None and asked.reason == "plan" and not out.path_changed
+    assert phase_of(m) is Phase.ALTITUDE and m.navigator.path is None
+    t = 100.0 + 3 * TICK_S
+    out = tick(m, t)  # not answered yet: still holding, nothing asked again
+    assert out.plan is None and phase_of(m) is Phase.ALTITUDE
+    answer = design(asked)
+    out = tick(m, t + TICK_S, answer)
+    assert out.path_changed and phase_of(m) is Phase.FOLLOW
+    assert out.snapshot.path is not None and out.snapshot.path.revision == 1
+    assert not tick(m, t + 2 * TICK_S, answer).path_changed  # answered once only
+
+
+def test_a_newer_request_makes_the_older_answer_stale() -> None:
+    m = beside()
+    step(m, 100.0, flying=False)
+    step(m, 100.0 + TICK_S, flying=False)
+    first = step(m, 100.0 + 2 * TICK_S, flying=True,
+                 actions=(ActionResult("takeoff", True),)).plan
+    assert first is not None
+    t = 100.0 + 3 * TICK_S
+    tick(m, t, design(first))
+    assert phase_of(m) is Phase.FOLLOW
+    second = tick(m, t + TICK_S, goal=OperatorGoal("drone1", 2.0, 2.5)).plan
+    third = tick(m, t + 2 * TICK_S, goal=OperatorGoal("drone1", 3.0, 3.0)).plan
+    assert second is not None and third is not None and third.number > second.number
+    assert not tick(m, t + 3 * TICK_S, design(second)).path_changed  # superseded
+    out = tick(m, t + 4 * TICK_S, design(third))
+    assert out.path_changed and out.snapshot.path is not None
+    assert out.snapshot.path.goal == (3.0, 3.0) and out.snapshot.path.reason == "goal"
