@@ -60,6 +60,7 @@ LAYERS: dict[str, int] = {
     "groundstation.link.waiting": PLUMBING,
     "groundstation.link.stamp_clock": PLUMBING,
     "groundstation.link.counters": PLUMBING,
+    "groundstation.link.streams": PLUMBING,
     "groundstation.link.mavlink.signing": PLUMBING,  # the key file both MAVLink ends read
     "groundstation.link.loopback": PLUMBING,  # the in-memory pair the in-process emulator uses
     "groundstation.link": ADAPTERS,

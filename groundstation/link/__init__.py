@@ -8,6 +8,7 @@
 - `waiting`: deadlines on a `Clock`, waiting for a flight state or for the drone to be heard;
 - `tasks`: a link's background tasks, crash-logged and stopped by cancel-and-wait;
 - `counters`: the counters every link keeps, under one name and meaning;
+- `streams`: the adapters' base: telemetry and range streams, closing on `async with` exit;
 - `stamp_clock`: camera capture stamps mapped onto the ground station's clock;
 - `mjpeg`: the HTTP MJPEG camera client a MAVLink camera advertises;
 - `h264`: H.264 decoding and encoding via PyAV (the AR.Drone's video);

@@ -24,12 +24,12 @@ import math
 import random
 from collections.abc import AsyncIterator, Callable, Mapping
 from dataclasses import dataclass, fields
-from types import TracebackType
 from typing import Generic, Literal, Self, TypeVar
 
 from groundstation.config import require
 from groundstation.errors import CommandDeniedError, LinkTimeoutError
 from groundstation.link.counters import overwritten_counters
+from groundstation.link.streams import MailboxStreams
 from groundstation.link.tasks import LinkTasks
 from groundstation.link.waiting import EventLoopClock, wait_for_flight_state, within
 from groundstation.mailbox import Mailbox
@@ -205,11 +205,12 @@ class LoopbackVehicle:
                 self.on_command(item)
 
 
-class LoopbackLink:
+class LoopbackLink(MailboxStreams):
     """The ground station's end of the pair: a `DroneLink`."""
 
     def __init__(self, vehicle: LoopbackVehicle, *, clock: Clock, uplink: Impairment,
                  downlink: Impairment, seed: int, params: LoopbackParams) -> None:
+        super().__init__()
         self.params = params
         self._clock = clock
         # One generator per direction: the traffic one way never shifts the other's draws.
@@ -219,9 +220,7 @@ class LoopbackLink:
             self._receive, downlink, clock, random.Random(f"{seed}/downlink"))
         vehicle.downlink = self.downlink
         self._vehicle = vehicle
-        self._telemetry: Mailbox[Telemetry] = Mailbox.latest_value("telemetry")
         self._frames: Mailbox[CameraFrame] = Mailbox.latest_value("frames")
-        self._ranges: Mailbox[RangeReading] = Mailbox.latest_value("ranges")
         self._answers: dict[int, asyncio.Future[_Answer]] = {}
         self._request_ids = itertools.count(1)
         self._heard = asyncio.Event()
@@ -247,24 +246,15 @@ class LoopbackLink:
             raise
         return self
 
-    async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                        tb: TracebackType | None) -> None:
-        await self._close()
-
     async def _close(self) -> None:
         await self._tasks.stop()
         for mailbox in (self._telemetry, self._frames, self._ranges):
             mailbox.close()
         self._connected = False
 
-    def telemetry(self) -> AsyncIterator[Telemetry]:
-        return self._telemetry.stream()
-
     def frames(self) -> AsyncIterator[CameraFrame]:
         return self._frames.stream()
 
-    def ranges(self) -> AsyncIterator[RangeReading]:
-        return self._ranges.stream()
 
     def send_command(self, cmd: Command) -> None:
         safe = limited_command(cmd)

@@ -33,7 +33,6 @@ import logging
 import math
 from collections.abc import AsyncIterator, Mapping
 from dataclasses import dataclass, fields
-from types import TracebackType
 from typing import Any, Self
 
 from groundstation.errors import CommandDeniedError, LinkError, LinkTimeoutError
@@ -70,6 +69,7 @@ from groundstation.link.ardrone.video import PaveVideoReader
 from groundstation.link.counters import LinkCounters, overwritten_counters
 from groundstation.link.datagram import local_host_for, open_udp, resolve_ipv4
 from groundstation.link.stamp_clock import StampClock
+from groundstation.link.streams import MailboxStreams
 from groundstation.link.tasks import LinkTasks
 from groundstation.link.waiting import (
     EventLoopClock,
@@ -84,7 +84,6 @@ from groundstation.types import (
     Command,
     FlightState,
     RangeReading,
-    Telemetry,
     limited_command,
 )
 
@@ -113,10 +112,11 @@ class ArdroneLinkCounters(LinkCounters):
     time_option_rejected: int = 0
 
 
-class ArdroneUdpLink:
+class ArdroneUdpLink(MailboxStreams):
     """`DroneLink` to an AR.Drone 2.0. Use `async with ArdroneUdpLink.from_uri(uri) as link:`."""
 
     def __init__(self, host: str, params: ArdroneParams | None = None) -> None:
+        super().__init__()
         self.host = host
         self.params = params or ArdroneParams()
         p = self.params
@@ -127,9 +127,7 @@ class ArdroneUdpLink:
         self._rounds = ConfigRounds(connect_configs(p), ConfigHandshake(
             ack_timeout_s=p.config_ack_timeout_s, ctrl_resend_s=p.ctrl_resend_s,
             attempts=p.config_attempts))
-        self._telemetry: Mailbox[Telemetry] = Mailbox.latest_value("telemetry")
         self._frames: Mailbox[CameraFrame] = Mailbox.latest_value("frames")
-        self._ranges: Mailbox[RangeReading] = Mailbox.latest_value("ranges")
         self._navdata: Mailbox[Navdata] = Mailbox.latest_value("navdata")
         self._stamps = StampClock(max_age_s=p.max_timestamp_age_s)
         self._video = PaveVideoReader(
@@ -173,13 +171,6 @@ class ArdroneUdpLink:
             raise LinkTimeoutError(problem)
         self._tasks.spawn(self._video.run(), "video")
         return self
-
-    async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                        tb: TracebackType | None) -> None:
-        await self._close()
-
-    def telemetry(self) -> AsyncIterator[Telemetry]:
-        return self._telemetry.stream()
 
     def frames(self) -> AsyncIterator[CameraFrame]:
         return self._frames.stream()

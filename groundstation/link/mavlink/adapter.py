@@ -36,7 +36,6 @@ from collections import deque
 from collections.abc import AsyncIterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import Any, Self
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -56,11 +55,12 @@ from groundstation.link.mavlink.signing import first_timestamp, load_key, save_t
 from groundstation.link.mavlink.telemetry import TelemetryAssembler, range_reading
 from groundstation.link.mjpeg import JpegPart, MjpegReader
 from groundstation.link.stamp_clock import StampClock
+from groundstation.link.streams import MailboxStreams
 from groundstation.link.tasks import LinkTasks
 from groundstation.link.tlog import TlogWriter
 from groundstation.link.waiting import EventLoopClock, connect_or_close, wait_for_flight_state
 from groundstation.mailbox import Mailbox
-from groundstation.types import CameraFrame, Command, FlightState, RangeReading, Telemetry
+from groundstation.types import CameraFrame, Command, FlightState
 
 log = logging.getLogger(__name__)
 
@@ -91,11 +91,12 @@ class _Vehicle:
     compid: int
 
 
-class MavlinkUdpLink:
+class MavlinkUdpLink(MailboxStreams):
     """`DroneLink` over MAVLink/UDP. Use `async with MavlinkUdpLink.from_uri(uri) as link:`."""
 
     def __init__(self, endpoint: MavlinkEndpoint, params: MavlinkParams | None = None, *,
                  tlog_path: str | Path | None = None) -> None:
+        super().__init__()
         self.endpoint = endpoint
         self.params = params or MavlinkParams()
         self._tlog_path = tlog_path
@@ -109,9 +110,7 @@ class MavlinkUdpLink:
         self._assembler = TelemetryAssembler(flying_altitude_m=p.flying_altitude_m)
         self._counters = MavlinkLinkCounters()
         self._clock = EventLoopClock()
-        self._telemetry: Mailbox[Telemetry] = Mailbox.latest_value("telemetry")
         self._parts: Mailbox[JpegPart] = Mailbox.latest_value("frames")
-        self._ranges: Mailbox[RangeReading] = Mailbox.latest_value("ranges")
         self._camera: MjpegReader | None = None
         self._stamps = StampClock(max_age_s=p.mjpeg.max_timestamp_age_s)
         self._camera_known = asyncio.Event()
@@ -145,13 +144,6 @@ class MavlinkUdpLink:
         self._tasks.spawn(self._run_camera(), "camera")
         return self
 
-    async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                        tb: TracebackType | None) -> None:
-        await self._close()
-
-    def telemetry(self) -> AsyncIterator[Telemetry]:
-        return self._telemetry.stream()
-
     async def frames(self) -> AsyncIterator[CameraFrame]:
         async for part in self._parts.stream():
             assert self._camera is not None  # parts come only from the camera reader
@@ -159,8 +151,6 @@ class MavlinkUdpLink:
             if frame is not None:
                 yield frame
 
-    def ranges(self) -> AsyncIterator[RangeReading]:
-        return self._ranges.stream()
 
     def send_command(self, cmd: Command) -> None:
         if self._vehicle is None:
