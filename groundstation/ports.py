@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator, Callable, Mapping
 from types import TracebackType
-from typing import Protocol, Self
+from typing import Protocol, Self, runtime_checkable
 
 from groundstation.types import (
     CameraFrame,
@@ -96,6 +96,18 @@ class DroneLink(AsyncResource, Protocol):
     @property
     def counters(self) -> Mapping[str, int]:
         """A snapshot of every counter the link keeps (inputs, rejections, drops)."""
+        ...
+
+
+@runtime_checkable
+class VisionSink(Protocol):
+    """A link whose vehicle estimates its own position and takes the ground station's for it
+    (MAVLink: VISION_POSITION_ESTIMATE, as external vision feeds ArduPilot's and PX4's EKF)."""
+
+    def send_position(self, time_s: float, x_m: float, y_m: float, altitude_m: float,
+                      yaw_rad: float, quality: float) -> None:
+        """Forward one room-frame position taken at `time_s` (our monotonic clock), trusted
+        as a tile fix of `quality` (0..1); never blocks."""
         ...
 
 

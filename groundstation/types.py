@@ -89,6 +89,10 @@ class Telemetry:
     room +x). Velocities are in the heading frame (x forward, y left, z up; roll and pitch
     left out), which is how both the AR.Drone and a MAVLink autopilot report them once
     rotated by yaw. `battery_pct` is None when the vehicle does not report it.
+    `position_room_m` is the vehicle's own position estimate in the room frame (a MAVLink
+    autopilot's LOCAL_POSITION_NED; None without one). `handed_over` is True once the
+    vehicle left the mode the ground station flies it in without being asked (a pilot took
+    over): the link sends no more motion commands.
     """
 
     time_s: float
@@ -102,6 +106,8 @@ class Telemetry:
     battery_pct: float | None
     armed: bool
     flight_state: FlightState
+    position_room_m: tuple[float, float, float] | None = None
+    handed_over: bool = False
 
 
 @dataclass(frozen=True, slots=True, eq=False)

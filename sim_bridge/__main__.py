@@ -1,6 +1,7 @@
 """`python -m sim_bridge`: the simulated drone on the wire, scored on the truth.
 
-    python -m sim_bridge [--protocol mavlink] --scenario configs/fig14_room.toml \
+    python -m sim_bridge [--protocol mavlink] [--autopilot ardupilot|px4|generic] \
+        --scenario configs/fig14_room.toml \
         [--mavlink-gcs 127.0.0.1:14550] [--mavlink-port 14555] [--camera-port 8080] \
         [--zenoh-listen tcp/127.0.0.1:7448] [--seed N] [--realtime | --lockstep] [--duration-s S]
 
@@ -28,7 +29,7 @@ from groundstation.errors import GroundstationError, InputError
 from groundstation.scenario import Scenario, load_scenario
 from sim_bridge.camera_server import MjpegServer
 from sim_bridge.clock import LockstepClock, RealTimeClock
-from sim_bridge.config import SimConfig, sim_config_from_scenario
+from sim_bridge.config import AUTOPILOTS, SimConfig, sim_config_from_scenario
 from sim_bridge.drone import SimDrone
 from sim_bridge.protocols import (
     DEFAULT_PROTOCOL,
@@ -57,6 +58,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=sorted(PROTOCOLS),
         default=DEFAULT_PROTOCOL,
         help=f"wire protocol (default {DEFAULT_PROTOCOL})",
+    )
+    parser.add_argument(
+        "--autopilot",
+        choices=AUTOPILOTS,
+        default=None,
+        help="who the MAVLink vehicle is on the wire: ArduCopter, PX4 or the emulator's own "
+        "generic dialect (default: [sim.mavlink] autopilot, itself ardupilot by default)",
     )
     parser.add_argument("--scenario", required=True, help="scenario TOML file (configs/*.toml)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default: [sim] seed)")

@@ -29,6 +29,8 @@ from groundstation.localization.render import render_camera_view
 from groundstation.types import Pose
 from sim_bridge.config import CameraParams
 
+NO_EFFECTS = Imperfections()
+
 
 @dataclass(frozen=True, slots=True)
 class Frame:
@@ -71,7 +73,9 @@ class BottomCamera:
             gain=gain,
             noise_sigma_grey=p.noise.std_grey if p.noise.enabled else 0.0,
         )
-        image = degrade(render_camera_view(pose, self.model, self.floor), effects, self._rng)
+        image = render_camera_view(pose, self.model, self.floor)
+        if effects != NO_EFFECTS:  # degrade() of none is the identity, at ~0.25 ms a frame
+            image = degrade(image, effects, self._rng)
         self.captured += 1
         return Frame(t_s, index, image)
 

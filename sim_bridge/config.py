@@ -28,6 +28,8 @@ if TYPE_CHECKING:
     from groundstation.localization.pattern import FloorPattern
     from groundstation.scenario import Scenario
 
+AUTOPILOTS = ("ardupilot", "px4", "generic")  # the MAVLink personalities
+PARAM_PRESETS = ("indoor", "firmware")  # what the autopilot boots with (mavlink/parameters.py)
 _VEHICLE_NAME = re.compile(r"[A-Za-z0-9_-]{1,32}")
 
 
@@ -238,7 +240,9 @@ class MavlinkParams:
     extended_sys_state_rate_hz: float = 1.0
     video_stream_information_rate_hz: float = 1.0
     peer_timeout_s: float = 10.0  # a ground station silent this long stops getting telemetry
-    gcs_system_id: int = 255  # ArduPilot's SYSID_MYGCS: the only sender obeyed
+    gcs_system_id: int = 255  # the ground station obeyed (ardupilot: its SYSID_MYGCS instead)
+    autopilot: str = "ardupilot"  # who the vehicle is: "ardupilot", "px4" or "generic"
+    params_preset: str = "indoor"  # its parameters at boot: the indoor vision set-up or "firmware"
 
     def __post_init__(self) -> None:
         for name in (
@@ -253,6 +257,10 @@ class MavlinkParams:
             require(0 <= getattr(self, name) <= 200, name, "must be in [0, 200]")
         _positive(self.peer_timeout_s, "peer_timeout_s")
         require(1 <= self.gcs_system_id <= 255, "gcs_system_id", "must be in 1..255")
+        require(self.autopilot in AUTOPILOTS, "autopilot",
+                f"must be one of {', '.join(AUTOPILOTS)}")
+        require(self.params_preset in PARAM_PRESETS, "params_preset",
+                f"must be one of {', '.join(PARAM_PRESETS)}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,7 +16,8 @@ While taking off and landing the autopilot flies the altitude itself (take-off: 
 proportional loop with rate damping on the altitude plant, which reaches the take-off height
 without overshoot; landing: a constant descent) and ignores the sticks. While flying, the
 sticks are the normalized inputs V_in of eq. (1): forward, left, vertical speed (0 holds the
-altitude) and yaw rate.
+altitude) and yaw rate, unless an autopilot's own loops are installed (`flight_controller`,
+the MAVLink personalities' inner loops): their command then replaces the stick.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -82,6 +83,13 @@ class Event:
     detail: str
 
 
+class FlightController(Protocol):
+    """An autopilot's own loops on board (`sim_bridge.mavlink.personality`): called before
+    every physics step; a Command replaces the stick while flying, None leaves the stick."""
+
+    def step(self, t_s: float) -> Command | None: ...
+
+
 class SimDrone:
     """One simulated quadrotor in one scenario's room."""
 
@@ -132,6 +140,7 @@ class SimDrone:
         self.took_off = False
         self.crashed = False
         self.stick = HOVER
+        self.flight_controller: FlightController | None = None
         self.takeoff_height_m = config.takeoff_height_m or scenario.mission.altitude_m
         self.events: list[Event] = []
         self.failsafes = {"stick_lost": 0, "gcs_lost": 0, "battery_low": 0}
@@ -158,9 +167,11 @@ class SimDrone:
         for event in self.watchdog.update(t0):
             self._on_link_event(event)
         self._check_battery()
+        fc = self.flight_controller
+        override = fc.step(t0) if fc is not None else None
         if self.phase is not VehiclePhase.LANDED:
             wind = self.wind.step()
-            self.dynamics.step(self._phase_command(), *wind)
+            self.dynamics.step(self._phase_command(override), *wind)
         self._k += 1
         self.battery.step(self.dt_s, armed=self.armed)
         self._advance_phase()
@@ -174,7 +185,7 @@ class SimDrone:
             self.crashed = True
             self._touch_down("crashed")
 
-    def _phase_command(self) -> Command:
+    def _phase_command(self, override: Command | None) -> Command:
         alt = self.dynamics.altitude_m
         if self.phase is VehiclePhase.TAKING_OFF:
             cfg = self.config
@@ -186,7 +197,10 @@ class SimDrone:
         if self.phase is VehiclePhase.LANDING:
             return Command(up=-self.config.land_speed_mps / self.config.plant.altitude.gain)
         if self.phase is VehiclePhase.FLYING:
-            cmd = HOVER if self.watchdog.stick_lost else self.stick
+            if override is not None:
+                cmd = override
+            else:
+                cmd = HOVER if self.watchdog.stick_lost else self.stick
             if alt >= self.config.max_altitude_m and cmd.up > 0:  # the altitude limit
                 cmd = Command(cmd.forward, cmd.left, 0.0, cmd.yaw_ccw)
             return cmd

@@ -67,8 +67,11 @@ LAYERS: dict[str, int] = {
     "groundstation.bus": ADAPTERS,
     "groundstation.runtime": RUNTIME,
     "groundstation.plots": RUNTIME,  # the flight records drawn
+    "groundstation.__main__": ENTRY_POINTS,
     "groundstation.cli": ENTRY_POINTS,
     "groundstation.commands": ENTRY_POINTS,
+    "groundstation.paper": ENTRY_POINTS,  # `paper`'s figure groups, which run `tune` and `fly`
+    "groundstation.view": ENTRY_POINTS,  # the live page: a client of the bus, like `watch`
 }
 SIM_BRIDGE_MAY_IMPORT = PLUMBING  # groundstation's values, cores, codecs and link plumbing
 SIM_BRIDGE_IMPORTER = "groundstation.commands.fly"

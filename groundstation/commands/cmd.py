@@ -19,15 +19,17 @@ import math
 import sys
 import time
 import uuid
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import zenoh
 
 from groundstation.bus import credential, schema
 from groundstation.bus.zenoh_bus import open_client
 from groundstation.commands.watch import add_connection_arguments
 from groundstation.errors import InputError
 
-HELP = "send a signed operator command (goal, land, abort, kill) over zenoh"
 REPLY_TIMEOUT_S = 3.0
 
 
@@ -47,48 +49,56 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "$XDG_CONFIG_HOME/groundstation/operator.key)")
 
 
-def command_body(args: argparse.Namespace) -> dict[str, Any]:
-    """The command's JSON object (before signing), from the arguments."""
-    kind: schema.CommandKind = args.kind
+def command_body(kind: schema.CommandKind, coordinates: Sequence[float], *,
+                 confirm: bool = False) -> dict[str, Any]:
+    """The command's JSON object (before signing); also the live page's (`view`)."""
     body: dict[str, Any] = {"schema": schema.COMMAND_SCHEMAS[kind],
                             "request_id": uuid.uuid4().hex[:12]}
     if kind == "goal":
-        if len(args.coordinates) != 2 or not all(map(math.isfinite, args.coordinates)):
+        if len(coordinates) != 2 or not all(map(math.isfinite, coordinates)):
             raise InputError("goal needs two finite numbers: X_M Y_M (metres, room frame)")
-        body["x_m"], body["y_m"] = args.coordinates
-    elif args.coordinates:
+        body["x_m"], body["y_m"] = coordinates
+    elif coordinates:
         raise InputError(f"{kind} takes no coordinates")
     if kind == "kill":
-        if not args.confirm:
+        if not confirm:
             raise InputError("kill stops the motors, in the air too: add --confirm "
                              "(`abort` holds position, then lands)")
         body["confirm"] = schema.KILL_CONFIRMATION
-    elif args.confirm:
+    elif confirm:
         raise InputError("--confirm is for kill only")
     return body
 
 
-def run(args: argparse.Namespace) -> int:
-    vehicle = schema.check_vehicle_name(args.vehicle)
-    body = command_body(args)
-    key = credential.load_or_create_key(args.key or credential.default_key_path())
-    session = open_client(args.connect or [], args.zenoh_config)
-    key_expr = schema.command_key(vehicle, args.kind)
+def send_signed(session: zenoh.Session, key: bytes, vehicle: str, kind: schema.CommandKind,
+                body: dict[str, Any]) -> dict[str, Any]:
+    """Sign `body`, send it as the query for `kind`, return the ground station's reply
+    (blocks up to REPLY_TIMEOUT_S; an InputError when no reply comes)."""
+    key_expr = schema.command_key(vehicle, kind)
     payload = schema.to_json(credential.sign(key, key_expr, body, unix_time_s=time.time()))
-    try:
-        replies = [r.ok.payload.to_bytes() for r in session.get(
-            key_expr, payload=payload, timeout=REPLY_TIMEOUT_S) if r.ok is not None]
-    finally:
-        session.close()  # type: ignore[no-untyped-call]
+    replies = [r.ok.payload.to_bytes() for r in session.get(
+        key_expr, payload=payload, timeout=REPLY_TIMEOUT_S) if r.ok is not None]
     if not replies:
         raise InputError(f"no reply on {key_expr} within {REPLY_TIMEOUT_S:g} s (is "
                          f"`groundstation fly` running with vehicle {vehicle!r}?)")
-    answer = json.loads(replies[0])
+    answer: dict[str, Any] = json.loads(replies[0])
+    return answer
+
+
+def run(args: argparse.Namespace) -> int:
+    vehicle = schema.check_vehicle_name(args.vehicle)
+    body = command_body(args.kind, args.coordinates, confirm=args.confirm)
+    key = credential.load_or_create_key(args.key or credential.default_key_path())
+    session = open_client(args.connect or [], args.zenoh_config)
+    try:
+        answer = send_signed(session, key, vehicle, args.kind, body)
+    finally:
+        session.close()  # type: ignore[no-untyped-call]
     print(json.dumps(answer))
     return 0 if answer.get("accepted") is True else 1
 
 
 if __name__ == "__main__":  # also runnable as `python -m groundstation.commands.cmd`
-    _parser = argparse.ArgumentParser(prog="groundstation cmd", description=HELP)
-    add_arguments(_parser)
-    sys.exit(run(_parser.parse_args()))
+    from groundstation.cli import main
+
+    sys.exit(main(["cmd", *sys.argv[1:]]))

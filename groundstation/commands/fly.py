@@ -2,6 +2,7 @@
 
     groundstation fly [--scenario FILE] [--link URI] [--fast] [--json] [--out DIR]
                       [--config FILE] [--zenoh-listen ENDPOINT] [--no-zenoh] [--seed N]
+                      [--view [--view-port N]] [--foxglove [HOST:PORT]]
 
 Without `--link` (or with `--link sim://`) the emulator runs in this process: in real time
 its own MAVLink endpoint and MJPEG camera serve on free 127.0.0.1 ports and the ground
@@ -12,13 +13,16 @@ a separately started `python -m sim_bridge` (listen on HOST:PORT, the default, o
 `?mode=connect` to send to it; docs/link.md); `--link ardrone://HOST` an AR.Drone 2.0.
 
 While flying, one status line on stderr (in place on a terminal, a line every few seconds
-otherwise); at the end the summary, or with `--json` one JSON object (docs/runtime.md). The
-flight log, the .tlog of a MAVLink link and the Fig. 14-like plot go to `--out DIR` (default
-a fresh folder under `[runtime.log] directory`). The exit status is 0 whatever the outcome
-(not reaching the goal is a result); a bad file or argument, an `--out` that cannot be
-written, or a drone that cannot be reached within the connect timeout, exits 2 with one line
-saying why, before take-off. Logging never takes the flight down (R15): when the flight log,
-the .tlog or the plot cannot be written during or after the flight, the flight goes on and
+otherwise; `--view` also serves the live map in the browser and prints its address:
+docs/view.md; `--foxglove` serves the flight on Foxglove's live WebSocket protocol:
+docs/mcap.md); at the end the summary, or with `--json` one JSON object (docs/runtime.md).
+The flight log, its `flight.mcap`, the .tlog of a MAVLink link and the Fig. 14-like plot go
+to `--out DIR` (default a fresh folder under `[runtime.log] directory`). The exit status is
+0 whatever the outcome (not reaching the goal is a result); a bad file or argument, an
+`--out` that cannot be written, or a drone that cannot be reached within the connect
+timeout, exits 2 with one line saying why, before take-off. Logging never takes the flight
+down (R15): when the flight log, the .tlog, the .mcap or the plot cannot be written during
+or after the flight, the flight goes on and
 lands, a warning line says what was lost and the exit status is 3 (`EXIT_LOG_INCOMPLETE`):
 the flight was flown, but its record is not whole, which a script must be able to tell.
 
@@ -45,29 +49,28 @@ from typing import Any, Protocol, TextIO
 
 import groundstation
 from groundstation.bus.settings import BusParams
-from groundstation.bus.zenoh_bus import ZenohBus
 from groundstation.cli_args import zenoh_endpoint
 from groundstation.errors import ConfigError, InputError
-from groundstation.link.mavlink.adapter import MavlinkUdpLink
 from groundstation.link.mavlink.params import SCHEME as MAVLINK_SCHEME
 from groundstation.link.mavlink.params import MavlinkParams
 from groundstation.link.registry import LinkRegistry
 from groundstation.link.waiting import EventLoopClock
-from groundstation.plots.flight import save_flight_png
 from groundstation.ports import Bus, Clock, DroneLink
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, TickView, tile_localizer
+from groundstation.runtime.mcap_log import DEFAULT_LIVE, MirroredLogWriter, live_address
 from groundstation.runtime.records import TruePose, truth_records
 from groundstation.runtime.setup import FlightSetup, load_setup
 from groundstation.runtime.summary import format_summary, summarize
+from groundstation.view import add_port_argument
 
-HELP = ("fly a scenario's mission: the in-process emulator by default, a MAVLink vehicle or "
-        "an AR.Drone 2.0")
 DEFAULT_SCENARIO = Path("configs") / "fig14_room.toml"
 SIM_URI = "sim://"
 LOG_NAME, TLOG_NAME, PLOT_NAME = "flight.jsonl", "flight.tlog", "flight.png"
+MCAP_NAME = "flight.mcap"
 BUS_OPEN_TIMEOUT_S = 10.0
 EXIT_LOG_INCOMPLETE = 3
+VIEW_DRAIN_S = 1.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -95,6 +98,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-zenoh", action="store_true", help="publish nothing on zenoh")
     parser.add_argument("--seed", type=int, metavar="N",
                         help="the emulator's random seed (default: the scenario's [sim] seed)")
+    parser.add_argument("--view", action="store_true",
+                        help="serve the live map on 127.0.0.1 beside the flight (docs/view.md)")
+    add_port_argument(parser, "--view-port")
+    parser.add_argument("--foxglove", nargs="?", const=DEFAULT_LIVE, type=live_address,
+                        metavar="HOST:PORT", help="serve Foxglove's live WebSocket protocol "
+                        f"(default {DEFAULT_LIVE[0]}:{DEFAULT_LIVE[1]}; docs/mcap.md)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,11 +114,15 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--fast flies the in-process emulator (sim://) only")
     if args.seed is not None and (args.seed < 0 or uri != SIM_URI):
         raise InputError("--seed takes a non-negative number and applies to sim:// only")
-    setup = load_setup(_scenario_path(args.scenario), args.config)
+    setup = load_setup(scenario_path(args.scenario), args.config)
+    if args.view and args.no_zenoh:
+        raise InputError("--view draws what the zenoh bus carries: drop --no-zenoh")
     bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen)
     out = args.out if args.out is not None else _fresh_folder(setup)
     summary, lost = asyncio.run(_fly_and_record(setup, uri, out, bus=bus, fast=args.fast,
-                                          seed=args.seed, status=StatusLine(sys.stderr)))
+                                          seed=args.seed, status=StatusLine(sys.stderr),
+                                          view_port=args.view_port if args.view else None,
+                                          foxglove=args.foxglove))
     print(json.dumps(summary) if args.json else format_summary(summary), flush=True)
     if lost:
         print(f"groundstation fly: warning: the flight's record is incomplete: "
@@ -118,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scenario_path(given: Path | None) -> Path:
+def scenario_path(given: Path | None) -> Path:
     if given is not None:
         return given
     checkout = Path(groundstation.__file__).resolve().parent.parent
@@ -195,18 +208,26 @@ async def _emulator(setup: FlightSetup, *, fast: bool, seed: int | None,
         return
     realtime = RealtimeEmulator(setup.scenario, config, seed=seed)
     async with realtime:
-        yield _Emulated(realtime, MavlinkUdpLink.from_uri(realtime.uri, mavlink, tlog_path=tlog),
+        yield _Emulated(realtime, _mavlink_link(realtime.uri, mavlink, setup, tlog),
                         EventLoopClock())
+
+
+def _mavlink_link(uri: str, mavlink: MavlinkParams, setup: FlightSetup,
+                  tlog: Path | None) -> DroneLink:
+    from groundstation.link.mavlink.adapter import MavlinkUdpLink  # pymavlink: when used
+
+    return MavlinkUdpLink.from_uri(uri, mavlink, plant=setup.plant, tlog_path=tlog)
 
 
 async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None,
                           fast: bool, seed: int | None, status: StatusLine | None,
+                          view_port: int | None = None, foxglove: tuple[str, int] | None = None
                           ) -> tuple[dict[str, Any], list[str]]:
     """Fly, write the log, the truth (emulator) and the plot; return the summary and what
     of the flight's record was lost (nothing, normally)."""
     runtime = setup.runtime
     log_path, plot_path = out / LOG_NAME, out / PLOT_NAME
-    writer = _open_log(out, log_path)
+    writer = _open_log(out, log_path, foxglove)
     tlog = out / TLOG_NAME if runtime.log.tlog and not fast else None  # MAVLink links only
     mavlink = MavlinkParams(connect_timeout_s=runtime.connect_timeout_s,
                             link_loss_s=runtime.link_loss_s,
@@ -215,15 +236,19 @@ async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPa
         async with contextlib.AsyncExitStack() as stack:
             zenoh_bus: Bus | None = None
             if bus is not None:
+                from groundstation.bus.zenoh_bus import ZenohBus  # zenoh: when the bus opens
+
                 try:
                     async with asyncio.timeout(BUS_OPEN_TIMEOUT_S):
                         zenoh_bus = await stack.enter_async_context(ZenohBus(bus))
                 except TimeoutError:
                     raise ConfigError(f"zenoh: no session within {BUS_OPEN_TIMEOUT_S:g} s "
                                       f"(listen {', '.join(bus.listen)})") from None
+                if view_port is not None:
+                    await _start_view(stack, setup, bus, view_port)
             registry = LinkRegistry()
             registry.register(MAVLINK_SCHEME,
-                              lambda u: MavlinkUdpLink.from_uri(u, mavlink, tlog_path=tlog))
+                              lambda u: _mavlink_link(u, mavlink, setup, tlog))
             registry.register("ardrone", lambda u: _ardrone(u, runtime.connect_timeout_s))
             emulated: _Emulated | None = None
             clock: Clock = EventLoopClock()
@@ -247,6 +272,8 @@ async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPa
                 on_tick=status.show if status is not None else None)
             try:
                 core = await flight.run()
+                if view_port is not None:  # the page gets the last state before the bus closes
+                    await asyncio.sleep(VIEW_DRAIN_S)
             finally:
                 if status is not None:
                     status.close()
@@ -255,7 +282,7 @@ async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPa
     except BaseException:
         writer.close()
         if writer.records == 0:  # never connected: leave no empty files behind
-            for path in (log_path, tlog):
+            for path in (log_path, tlog, out / MCAP_NAME):
                 if path is not None:
                     path.unlink(missing_ok=True)
             with contextlib.suppress(OSError):
@@ -266,6 +293,8 @@ async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPa
         writer.write_kept()
     records = [*_records_on_disk(writer, log_path), *writer.unwritten()]
     lost = _lost_records(writer, records)
+    from groundstation.plots.flight import save_flight_png  # matplotlib: when drawn
+
     try:
         save_flight_png(plot_path, records)
     except InputError as exc:  # the flight is over and flown: say so, do not fail it
@@ -273,14 +302,33 @@ async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPa
     summary = summarize(records, log=str(log_path), plot=None if lost else str(plot_path))
     t_s = records[-1]["t_s"] if records else 0.0
     writer.append({"kind": "summary", "t_s": t_s, **summary}, time.monotonic())
+    if tlog is not None:
+        writer.mcap.add_tlog(tlog)
     writer.close()
+    if writer.mcap.failure is not None:
+        lost.append(f"flight.mcap: {writer.mcap.failure}")
     if writer.unwritten():
         lost.append(f"{len(writer.unwritten())} records kept in memory could not be written")
     return summary, lost
 
 
-def _open_log(out: Path, log_path: Path) -> FlightLogWriter:
-    """The flight log's writer, or an `InputError` naming `--out` before anything flies."""
+async def _start_view(stack: contextlib.AsyncExitStack, setup: FlightSetup, bus: BusParams,
+                      port: int) -> None:
+    """The live page beside the flight, on a client session of its own to the bus."""
+    from groundstation.bus import credential
+    from groundstation.view.server import ViewServer, room_payload  # aiohttp: when asked for
+
+    key = credential.load_or_create_key(credential.key_path(bus.operator_key_file))
+    view = await stack.enter_async_context(ViewServer(
+        room_payload(setup), connect=bus.listen, operator_key=key, port=port,
+        zenoh_config_file=bus.zenoh_config_file))
+    print(f"view: {view.url}", file=sys.stderr, flush=True)
+
+
+def _open_log(out: Path, log_path: Path,
+              foxglove: tuple[str, int] | None) -> MirroredLogWriter:
+    """The flight log's writer (with flight.mcap and the Foxglove server), or an
+    `InputError` naming `--out` before anything flies."""
     try:
         out.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
@@ -288,9 +336,14 @@ def _open_log(out: Path, log_path: Path) -> FlightLogWriter:
     except OSError as exc:
         raise InputError(f"--out {out}: cannot make the folder: {exc.strerror or exc}") from None
     try:
-        return FlightLogWriter(log_path)
+        writer = MirroredLogWriter(log_path, out / MCAP_NAME, live=foxglove)
     except InputError as exc:
+        if str(exc).startswith("--foxglove"):
+            raise
         raise InputError(f"--out: {exc}") from None
+    if writer.mcap.live_url is not None:
+        print(f"foxglove: {writer.mcap.live_url}", file=sys.stderr, flush=True)
+    return writer
 
 
 def _records_on_disk(writer: FlightLogWriter, log_path: Path) -> list[dict[str, Any]]:

@@ -23,8 +23,6 @@ from groundstation.localization.localizer import Localizer
 from groundstation.localization.settings import load_camera, load_localization
 from groundstation.scenario import MAX_ALTITUDE_M
 
-HELP = "read the floor tiles in a bottom-camera image and print the drone's pose"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("image", type=Path, metavar="IMAGE", help="a PNG, JPEG, BMP, ... image")

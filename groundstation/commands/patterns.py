@@ -26,8 +26,6 @@ from groundstation.localization.sheet import (
     sheet_figures,
 )
 
-HELP = "write the floor's tiles at true scale (PDF) or an overview of the floor (PNG)"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, metavar="FILE",

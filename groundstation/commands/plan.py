@@ -20,8 +20,6 @@ from groundstation.planning.scenario_navigation import navigate_scenario
 from groundstation.plots.room import PathLayer, room_figure, save_figure
 from groundstation.scenario import Scenario, load_planner_defaults, load_scenario
 
-HELP = "plan a scenario's path (MPFM, PFM or MPFM with the global layer) and report it"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", type=Path, help="scenario file (TOML)")

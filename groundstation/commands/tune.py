@@ -3,12 +3,15 @@
 For x, y, altitude and yaw: the open-loop phase and gain margins and gain crossover of the
 configured PD on the identified plant of eq. (1), and the rise time, overshoot and settling
 time of the closed loop's step response (groundstation.control.tuning), as a table, as JSON
-(`--json`) and as a Bode and step-response figure (`--png`).
+(`--json`) and as a Bode and step-response figure (`--png`). `--latency-ms` adds a measured
+link latency (a flight's `latency_ms_p99`, frame capture to command sent) to every axis's
+dead time: the loop the drone really flies.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -16,6 +19,7 @@ from pathlib import Path
 import control
 import numpy as np
 
+from groundstation.cli_args import number_in
 from groundstation.config import read_config
 from groundstation.control.frequency_sweep import exact_delay_loop, sweep_grid
 from groundstation.control.params import ControlParams, control_params_from, plant_params_from
@@ -29,8 +33,6 @@ from groundstation.control.tuning import (
     regulated_plant,
     step_times_s,
 )
-
-HELP = "margins, crossover and step response of each control loop on the identified plant"
 
 JSON_KEYS = (
     "phase_margin_deg",
@@ -50,10 +52,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print one JSON object keyed by axis instead of the table")
     parser.add_argument("--png", type=Path, metavar="FILE",
                         help="also draw the Bode plot and step response of every axis to FILE")
+    parser.add_argument("--latency-ms", type=number_in(0.0, 1000.0), default=0.0, metavar="MS",
+                        help="a measured link latency added to every axis's dead time (e.g. a "
+                             "flight's latency_ms_p99)")
 
 
 def run(args: argparse.Namespace) -> int:
     params, plant_params = _load(args.config)
+    plant_params = with_latency(plant_params, args.latency_ms / 1000.0)
     figures = analyse(params, plant_params)
     if args.png is not None:
         _draw(args.png, params, plant_params, figures)
@@ -71,6 +77,13 @@ def _load(config: Path | None) -> tuple[ControlParams, PlantParams]:
     return control_params_from(doc, str(config)), plant_params_from(doc, str(config))
 
 
+def with_latency(plant: PlantParams, latency_s: float) -> PlantParams:
+    """Every axis with `latency_s` more dead time (the link's, on top of eq. (1)'s own)."""
+    return PlantParams(**{axis: dataclasses.replace(plant.axis(axis),
+                                                    delay_s=plant.axis(axis).delay_s + latency_s)
+                          for axis in AXES})
+
+
 def _json_object(figures: LoopFigures) -> dict[str, float | None]:
     """The JSON keys of one axis; an infinite or undefined figure is null."""
     values = {key: float(getattr(figures, key)) for key in JSON_KEYS}
@@ -79,7 +92,8 @@ def _json_object(figures: LoopFigures) -> dict[str, float | None]:
 
 def _table(params: ControlParams, figures: dict[Axis, LoopFigures]) -> str:
     header = (
-        f"loop {params.loop_rate_hz:g} Hz; dead time = plant delay + T/2 (zero-order hold); "
+        f"loop {params.loop_rate_hz:g} Hz; dead time = plant delay (+ --latency-ms) + T/2 "
+        f"(zero-order hold); "
         f"Padé order {params.pade_order}\n"
         f"{'axis':<9}{'PM [deg]':>9}{'GM':>7}{'GM [dB]':>9}{'wc [rad/s]':>12}"
         f"{'rise [s]':>10}{'overshoot [%]':>15}{'settling [s]':>14}"

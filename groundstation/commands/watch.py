@@ -26,7 +26,6 @@ from groundstation.bus.zenoh_bus import open_client
 from groundstation.cli_args import count, number_in
 from groundstation.errors import InputError
 
-HELP = "print the live state of every vehicle on the zenoh bus"
 SILENT_AFTER_S = 1.0  # a vehicle quieter than this is shown as silent
 
 
@@ -163,6 +162,6 @@ def _line(name: str, seen: _Seen, now_s: float) -> str:
 
 
 if __name__ == "__main__":  # also runnable as `python -m groundstation.commands.watch`
-    _parser = argparse.ArgumentParser(prog="groundstation watch", description=HELP)
-    add_arguments(_parser)
-    sys.exit(run(_parser.parse_args()))
+    from groundstation.cli import main
+
+    sys.exit(main(["watch", *sys.argv[1:]]))

@@ -23,7 +23,9 @@ Each tick, from the measured position p and velocity v (room frame), yaw and alt
    by (1 / K + K_p T_d) v / K_p, about 2 s times the speed. The room-frame vectors are
    rotated into the body frame by the yaw predicted for when the command acts,
    yaw + yaw_rate (delay + T/2), so a drone turning at a bend gets the command meant for
-   the heading it will have.
+   the heading it will have. The measured velocity is first brought from its sample's time
+   to the tick (`velocity_prediction.py`: eq. (1) on the commands sent), so the age of a
+   late sample does not eat the loop's phase margin.
 5. Altitude: C_altitude on the path altitude minus the altitude. Yaw: C_yaw on the wrapped
    heading error; the reference is the path tangent at r (`yaw_mode = "path"`: the front
    camera looks where the drone goes) or the heading the drone had when the path was given
@@ -53,6 +55,7 @@ from groundstation.control.plant import PlantParams
 from groundstation.control.polyline import Polyline
 from groundstation.control.reference import ReferencePoint, ReferenceState
 from groundstation.control.speed_profile import Clearance, SpeedProfile, stopping_time_s
+from groundstation.control.velocity_prediction import VelocityPredictor
 from groundstation.types import Command, wrap_angle_rad
 
 # Beyond these a pose or a velocity is garbage, however finite (and would overflow).
@@ -101,6 +104,7 @@ class PathFollower:
         self._command_lag_s = max(self.plant.x.delay_s, self.plant.y.delay_s) + dt / 2
         self._yaw_unwrapped_rad: float | None = None
         self._yaw_rate_rad_s = 0.0
+        self._velocity = VelocityPredictor(self.plant, dt)
         self.replace_path(path)
 
     @property
@@ -148,11 +152,13 @@ class PathFollower:
         *,
         climb_rate_mps: float | None = None,
         yaw_rate_rad_s: float | None = None,
+        velocity_age_s: float = 0.0,
     ) -> tuple[Command, FollowerStatus]:
         """One control tick. The velocity is in the room frame. The rates are optional
         measurements (a non-finite one counts as absent); without them the yaw rate is
         differenced from the yaw, and the altitude and yaw PDs differentiate their
-        measurement if given a derivative time."""
+        measurement if given a derivative time. `velocity_age_s` is how long before this tick
+        the velocity was measured (0: now)."""
         climb_rate_mps, yaw_rate_rad_s = _measured(climb_rate_mps), _measured(yaw_rate_rad_s)
         up = self._pd_altitude.update(
             self._path.altitude_m - altitude_m, measurement=altitude_m,
@@ -184,7 +190,8 @@ class PathFollower:
         ref = self._reference.advance(projection.arc_m, weight, dt)
         comp = compensate_towards(p, projection.foot_xy, ref.xy_m, self.params.compensation)
 
-        forward, left = self._horizontal(np.array(comp.target_xy_m), v, ref, yaw_rad)
+        forward, left = self._horizontal(np.array(comp.target_xy_m), v, ref, yaw_rad,
+                                         velocity_age_s)
         yaw_reference = self._yaw_reference(ref.tangent)
         yaw_cmd = self._yaw_command(yaw_reference, yaw_rad, yaw_rate_rad_s)
 
@@ -217,7 +224,8 @@ class PathFollower:
         return Command(forward=forward, left=left, up=up, yaw_ccw=yaw_cmd), self._status
 
     def _horizontal(
-        self, target_xy: np.ndarray, velocity_xy: np.ndarray, ref: ReferenceState, yaw_rad: float
+        self, target_xy: np.ndarray, velocity_xy: np.ndarray, ref: ReferenceState, yaw_rad: float,
+        velocity_age_s: float,
     ) -> tuple[float, float]:
         """The x and y PDs of eq. (8) in the body frame, with the path feed-forward."""
         if self.params.follower.path_feedforward:
@@ -228,7 +236,8 @@ class PathFollower:
         heading = yaw_rad + self._yaw_rate_rad_s * self._command_lag_s
         c, s = math.cos(heading), math.sin(heading)
         to_body = np.array([[c, s], [-s, c]])
-        error_b, velocity_b = to_body @ target_xy, to_body @ velocity_xy
+        error_b = to_body @ target_xy
+        velocity_b = self._velocity.predict(to_body @ velocity_xy, velocity_age_s)
         path_velocity_b, path_acceleration_b = to_body @ path_velocity, to_body @ path_acceleration
         commands = []
         for i, (pd, plant) in enumerate(((self._pd_x, self.plant.x), (self._pd_y, self.plant.y))):
@@ -239,6 +248,7 @@ class PathFollower:
                 float(error_b[i]), measured_rate=float(velocity_b[i]),
                 reference_rate=float(path_velocity_b[i]), feedforward=float(feedforward),
             ))
+        self._velocity.sent(commands[0], commands[1])
         return commands[0], commands[1]
 
     def _track_yaw(self, yaw_rad: float, yaw_rate_rad_s: float | None) -> None:
@@ -275,6 +285,7 @@ class PathFollower:
         """A tick without a usable pose: no horizontal command; yaw towards the last reference."""
         self._pd_x.reset()
         self._pd_y.reset()
+        self._velocity.sent(0.0, 0.0)
         reference = self._status.yaw_reference_rad
         yaw_cmd = self._yaw_command(
             reference if math.isfinite(reference) else yaw_rad, yaw_rad, yaw_rate_rad_s

@@ -10,6 +10,8 @@ Each step returns a frozen `TickSnapshot` of the tick beside what to do; `summar
 the flight ended. The runtime reads nothing else of it.
 
     CHECKS --fresh telemetry, frames, battery--> TAKEOFF --flying--> ALTITUDE
+    CHECKS --found in the air, a fresh pose--> ALTITUDE (held where it is; without a fresh
+           pose in fix_land_after_s, or found landing by itself: LANDING)
     ALTITUDE --at altitude, a fresh tile fix--> plan --> FOLLOW (or NO_PATH)
     FOLLOW --a sensed obstacle in the path's corridor--> re-plan --> FOLLOW (or NO_PATH)
     FOLLOW --arrived--> HOVER --arrival_hover_s--> LANDING --landed--> LANDED
@@ -141,6 +143,10 @@ class FlightCore:
         self.supervisor: SafetySupervisor | None = None  # from take-off on
         self.follower: PathFollower | None = None  # from the altitude phase on
         self.telemetry: Telemetry | None = None  # the newest finite sample
+        self._found_airborne_s: float | None = None  # in the air at the checks: since when
+        # The tick that last took a finite sample: telemetry is stale when the stream stops,
+        # not when it runs late (a 150 ms link delay is no failsafe; reliability plan, R7).
+        self._telemetry_heard_s = -math.inf
         self.status: FollowerStatus | None = None
         self.verdict = Verdict(Action.NONE, ())
         self.takeoff_s: float | None = None
@@ -242,8 +248,9 @@ class FlightCore:
             self.estimator.on_telemetry(sample.time_s, sample.vx_body_mps, sample.vy_body_mps,
                                         sample.yaw_rad)
             if self.supervisor is not None:
-                self.supervisor.observe_telemetry(sample.time_s)
+                self.supervisor.observe_telemetry(inputs.now_s)
             self.telemetry = sample
+            self._telemetry_heard_s = inputs.now_s
 
     def _absorb_fixes(self, fixes: Sequence[FixReport]) -> float | None:
         newest: float | None = None
@@ -304,11 +311,17 @@ class FlightCore:
                 self._event(now, "command", f"goal refused: {problem}",
                             {"request_id": command.request_id})
                 return
-            self.navigator.goal = (command.x_m, command.y_m)
+            goal = (command.x_m, command.y_m)
+            details = {"x_m": command.x_m, "y_m": command.y_m, "request_id": command.request_id}
+            if goal == self.navigator.goal and self.phase in (Phase.FOLLOW, Phase.HOVER):
+                # Flying to it, or there: a repeated goal (a flood of them, R16) is no reason
+                # to stop and plan again.
+                self._event(now, "command", f"goal ({command.x_m:g}, {command.y_m:g}) "
+                            "unchanged", details)
+                return
+            self.navigator.goal = goal
             self.reached = False
-            self._event(now, "command", f"new goal ({command.x_m:g}, {command.y_m:g})",
-                        {"x_m": command.x_m, "y_m": command.y_m,
-                         "request_id": command.request_id})
+            self._event(now, "command", f"new goal ({command.x_m:g}, {command.y_m:g})", details)
             if self.phase in (Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH):
                 self._plan(now, "goal")
         elif isinstance(command, OperatorLand):
@@ -340,6 +353,8 @@ class FlightCore:
     # ---- the phases -----------------------------------------------------------------------
 
     def _act(self, inputs: TickInputs, now: float) -> Command | None:
+        if self._pilot_in_control(now):
+            return None
         m = self.params.mission
         if (self.takeoff_s is not None and self.phase in AIRBORNE - {Phase.LANDING}
                 and now - self.takeoff_s > m.mission_timeout_s):
@@ -349,18 +364,43 @@ class FlightCore:
         phase = self.phase
         if phase is Phase.CHECKS:
             self._checks(inputs, now)
-            return None
+            # Zero sticks for a vehicle found in the air: never a command from before.
+            return None if self._found_airborne_s is None else HOVER
         if phase in (Phase.TAKEOFF, Phase.LANDING):
             return HOVER  # the autopilot flies these; zero sticks keep its watchdog fed
         if phase is Phase.LANDED:
             return None
         return self._supervised_command(now)
 
+    def _pilot_in_control(self, now: float) -> bool:
+        """A hand-over: the link saw a mode change it did not ask for (a pilot switched modes
+        on the RC). From then on the ground station sends nothing and decides nothing (no
+        failsafe of its own: the pilot flies); the flight is logged until the vehicle reports
+        it is on the ground or its telemetry stops. Flying it again is a new flight. A vehicle
+        that is landing (its own failsafe's LAND, or the pilot's) is followed down instead
+        (`_vehicle_on_its_own`)."""
+        sample = self.telemetry
+        if self.phase is not Phase.HANDED_OVER:
+            if (sample is None or not sample.handed_over
+                    or self.phase in (Phase.LANDING, Phase.LANDED)
+                    or sample.flight_state is FlightState.LANDING):
+                return False
+            self.outcome = self.outcome or "handed_over"
+            self._event(now, "handover", "the vehicle was taken over (a mode change the "
+                        "ground station did not ask for): no more commands")
+            self._enter(Phase.HANDED_OVER, now, "the pilot flies the vehicle")
+        s = self.params.safety
+        if sample is not None and sample.flight_state is FlightState.LANDED:
+            self._finish(now, "the vehicle reports it is on the ground")
+        elif now - self._telemetry_heard_s > s.telemetry_land_after_s:
+            self._finish(now, "the vehicle's telemetry stopped after the hand-over")
+        return True
+
     def _vehicle_on_its_own(self, now: float) -> None:
         """The vehicle's own failsafe (link loss, battery) lands it: follow it, and end the
         mission once it reports it is on the ground."""
         sample = self.telemetry
-        if (sample is None or now - sample.time_s > self._telemetry_stale_s()
+        if (sample is None or self._telemetry_stale(now)
                 or self.phase in (Phase.CHECKS, Phase.TAKEOFF, Phase.LANDED)):
             return
         state = sample.flight_state
@@ -379,7 +419,11 @@ class FlightCore:
         m = self.params.mission
         problems = []
         sample = self.telemetry
-        if sample is None or now - sample.time_s > self._telemetry_stale_s():
+        if sample is not None and not self._telemetry_stale(now) and sample.flight_state in (
+                FlightState.FLYING, FlightState.TAKING_OFF, FlightState.LANDING):
+            self._found_airborne(sample.flight_state, now)
+            return
+        if sample is None or self._telemetry_stale(now):
             problems.append("no fresh telemetry")
         elif sample.battery_pct is not None and sample.battery_pct < m.min_battery_pct:
             problems.append(f"battery {sample.battery_pct:g} % < {m.min_battery_pct:g} %")
@@ -394,6 +438,33 @@ class FlightCore:
         elif now - self._phase_since_s > m.checks_timeout_s:
             self._event(now, "failsafe", "pre-flight checks failed: " + ", ".join(problems))
             self._finish(now, "checks failed: " + ", ".join(problems), "checks_failed")
+
+    def _found_airborne(self, state: FlightState, now: float) -> None:
+        """The vehicle is in the air before any take-off (a restarted ground station):
+        nothing from before is flown. Landing by itself, it is followed down. Otherwise it
+        hovers until the pose is fresh, then is held where it is and planned for from there
+        (the altitude phase); with no fresh pose within `fix_land_after_s` it is landed."""
+        if state is FlightState.LANDING:
+            self.takeoff_s = now
+            self._event(now, "failsafe", "found landing by itself: following it down")
+            self._land(now, "vehicle_failsafe")
+            return
+        if self._found_airborne_s is None:
+            self._found_airborne_s = now
+            self._event(now, "failsafe", "found in the air: hovering until the pose is fresh")
+        estimate = self._estimate
+        if estimate is not None and estimate.fresh:
+            self.takeoff_s = now
+            self.supervisor = SafetySupervisor(self.params.safety, self.fence, now)
+            here = (estimate.x_m, estimate.y_m)
+            self._hold(here)
+            self._enter(Phase.ALTITUDE, now, f"taken over in the air at ({here[0]:.2f}, "
+                        f"{here[1]:.2f}): holding there", {"x_m": here[0], "y_m": here[1]})
+        elif now - self._found_airborne_s >= self.params.safety.fix_land_after_s:
+            self.takeoff_s = now
+            self._event(now, "failsafe", "found in the air, no fresh pose within "
+                        f"{self.params.safety.fix_land_after_s:g} s: landing")
+            self._land(now, "takeover_no_fix")
 
     def _supervised_command(self, now: float) -> Command:
         """ALTITUDE, FOLLOW, HOVER, NO_PATH, ABORT: the follower under the safety supervisor."""
@@ -491,7 +562,8 @@ class FlightCore:
         else:
             command, self.status = self.follower.update(
                 (estimate.x_m, estimate.y_m), estimate.yaw_rad,
-                (estimate.vx_mps, estimate.vy_mps), altitude, climb_rate_mps=climb)
+                (estimate.vx_mps, estimate.vy_mps), altitude, climb_rate_mps=climb,
+                velocity_age_s=estimate.time_s - sample.time_s if sample is not None else 0.0)
         return command
 
     def _hold(self, point: tuple[float, float]) -> None:
@@ -627,9 +699,9 @@ class FlightCore:
                details: Mapping[str, object] | None = None) -> None:
         self._events.append(FlightEvent(now - self.start_s, kind, message, dict(details or {})))
 
-    def _telemetry_stale_s(self) -> float:
+    def _telemetry_stale(self, now: float) -> bool:
         s = self.params.safety
-        return s.telemetry_stale_periods / s.telemetry_rate_hz
+        return now - self._telemetry_heard_s > s.telemetry_stale_periods / s.telemetry_rate_hz
 
     # ---- the snapshot ---------------------------------------------------------------------
 

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
-EventKind = Literal["phase", "replan", "failsafe", "command", "link"]
+EventKind = Literal["phase", "replan", "failsafe", "command", "link", "handover"]
 
 
 @dataclass(frozen=True, slots=True)

@@ -41,11 +41,12 @@ class Phase(enum.StrEnum):
     NO_PATH = "no_path"  # no path (or no progress): hovering, waiting for a new goal
     ABORT = "abort"  # an operator abort: hovering, then landing
     LANDING = "landing"  # the link's land call is running
+    HANDED_OVER = "handed_over"  # a pilot took the vehicle over: no commands, logged until down
     LANDED = "landed"  # the flight is over
 
 
 AIRBORNE = frozenset({Phase.TAKEOFF, Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH,
-                      Phase.ABORT, Phase.LANDING})
+                      Phase.ABORT, Phase.LANDING, Phase.HANDED_OVER})
 """Phases in which the drone may be in the air (take-off and landing included)."""
 
 

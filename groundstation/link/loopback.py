@@ -3,15 +3,16 @@
 `loopback_pair()` gives (`LoopbackLink`, `LoopbackVehicle`). Whatever the vehicle publishes
 (telemetry, frames, range sweeps, answers) crosses the *downlink*, whatever the ground station
 sends (motion commands, take-off / land / emergency requests) crosses the *uplink*; each
-direction has its own `Impairment` (loss, latency with jitter, which reorders, and
-duplicates), drawn from its own generator seeded from `seed`, so a run is reproducible.
+direction has its own `Impairment` (loss, random or in bursts, latency with jitter, which
+reorders, and duplicates), drawn from its own generator seeded from `seed`, so a run is
+reproducible.
 Impairments can be changed while running (`link.uplink.impairment = Impairment(loss=1.0)`
 cuts that direction). Time is a `Clock`, so the pair runs in lockstep as well as in real time.
 
 The link behaves like the real adapters: entering waits for the vehicle to be heard
 (`connect_timeout_s`), `connected` turns False after `link_loss_s` without anything from the
-vehicle, take-off and landing wait for the vehicle's answer and then for the flight state, a
-non-finite command is sent as HOVER and counted.
+vehicle, take-off and landing wait for the vehicle's answer (the request sent again until
+answered) and then for the flight state, a non-finite command is sent as HOVER and counted.
 """
 
 from __future__ import annotations
@@ -56,9 +57,14 @@ class Impairment:
     latency_s: float = 0.0
     jitter_s: float = 0.0  # extra delay, uniform in [0, jitter_s]: reorders items
     duplicate: float = 0.0  # probability an item is delivered twice
+    # Bursty loss (Gilbert-Elliott): per item, the channel turns bad with `burst_start` and
+    # good again with `burst_end`; while bad it drops with `burst_loss` instead of `loss`.
+    burst_start: float = 0.0
+    burst_end: float = 1.0
+    burst_loss: float = 1.0
 
     def __post_init__(self) -> None:
-        for key in ("loss", "duplicate"):
+        for key in ("loss", "duplicate", "burst_start", "burst_end", "burst_loss"):
             require(0.0 <= getattr(self, key) <= 1.0, key, "must be a probability in [0, 1]")
         for key in ("latency_s", "jitter_s"):
             value = getattr(self, key)
@@ -86,11 +92,15 @@ class ImpairedChannel(Generic[T]):
         self._queue: list[tuple[float, int, T]] = []  # (due_s, order, item), a heap
         self._order = itertools.count()
         self._wake = asyncio.Event()
+        self._bad = False  # in a loss burst
 
     def send(self, item: T) -> None:
         imp = self.impairment
         self.counters.sent += 1
-        if self._rng.random() < imp.loss:
+        if imp.burst_start > 0.0:
+            self._bad = self._rng.random() < (1.0 - imp.burst_end if self._bad
+                                              else imp.burst_start)
+        if self._rng.random() < (imp.burst_loss if self._bad else imp.loss):
             self.counters.dropped += 1
             return
         copies = 1
@@ -154,9 +164,10 @@ Uplink = Command | LinkRequest
 class LoopbackParams:
     connect_timeout_s: float = 5.0
     link_loss_s: float = 3.5
+    request_resend_s: float = 0.5  # an unanswered take-off / land / emergency is sent again
 
     def __post_init__(self) -> None:
-        for key in ("connect_timeout_s", "link_loss_s"):
+        for key in ("connect_timeout_s", "link_loss_s", "request_resend_s"):
             require(getattr(self, key) > 0, key, "must be positive")
 
 
@@ -293,14 +304,20 @@ class LoopbackLink(MailboxStreams):
         return merged
 
     async def _request(self, kind: RequestKind, deadline_s: float) -> None:
+        """Send the request until answered, like a COMMAND_LONG resent until its ACK: a lossy
+        uplink (or downlink) must not cost the take-off."""
         request = LinkRequest(kind, next(self._request_ids))
         answer: asyncio.Future[_Answer] = asyncio.get_running_loop().create_future()
         self._answers[request.request_id] = answer
         try:
-            self.uplink.send(request)
-            reply = await within(self._clock, deadline_s, answer)
-        except TimeoutError:
-            raise LinkTimeoutError(f"loopback: {kind} not answered in time") from None
+            while not answer.done():
+                self.uplink.send(request)
+                resend_s = min(deadline_s, self._clock.now_s() + self.params.request_resend_s)
+                with contextlib.suppress(TimeoutError):
+                    await within(self._clock, resend_s, asyncio.shield(answer))
+                if not answer.done() and self._clock.now_s() >= deadline_s:
+                    raise LinkTimeoutError(f"loopback: {kind} not answered in time")
+            reply = answer.result()
         finally:
             del self._answers[request.request_id]
         if not reply.accepted:

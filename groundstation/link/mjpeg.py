@@ -105,8 +105,11 @@ class MjpegReader:
     """Reads one MJPEG URL for ever, handing each part to `on_part` as it completes."""
 
     def __init__(self, url: str, on_part: Callable[[JpegPart], None],
-                 params: MjpegParams | None = None, stamps: StampClock | None = None) -> None:
+                 params: MjpegParams | None = None, stamps: StampClock | None = None,
+                 now: Callable[[], float] = time.monotonic) -> None:
+        """`now`: the receiving side's monotonic clock (a link's lockstep clock too)."""
         self.url = url
+        self._now = now
         self._host, self._port, self._path = _split_url(url)
         self._on_part = on_part
         self.params = params or MjpegParams()
@@ -201,7 +204,7 @@ class MjpegReader:
         return False
 
     def _deliver(self, data: bytes, stamp: str | None) -> None:
-        receive_s = time.monotonic()
+        receive_s = self._now()
         capture_s = None
         if stamp is not None:
             with contextlib.suppress(ValueError):

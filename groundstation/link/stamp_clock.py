@@ -36,6 +36,11 @@ class StampClock:
         self._last_vehicle_s = vehicle_s
         self._offsets.append(local_s - vehicle_s)
 
+    def to_vehicle(self, local_s: float) -> float | None:
+        """The inverse map for a boot-clock vehicle: our `local_s` on its clock (None until
+        a timestamped message was observed)."""
+        return local_s - min(self._offsets) if self._offsets else None
+
     def to_local(self, stamp_s: float, now_local_s: float, now_unix_s: float) -> float | None:
         if not math.isfinite(stamp_s):
             return None

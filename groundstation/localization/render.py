@@ -158,6 +158,7 @@ def _level_for(footprint_m: float, finest_texel_m: float) -> int:
     return min(MAX_TEXTURE_LEVEL, math.floor(math.log2(footprint_m / finest_texel_m)))
 
 
+@lru_cache(maxsize=8)
 def _supersampled(camera: CameraModel) -> tuple[FloatArray, int, int]:
     """Intrinsics and size of the supersampled image (pixel centres stay at integers)."""
     k = SUPERSAMPLING
@@ -166,7 +167,17 @@ def _supersampled(camera: CameraModel) -> tuple[FloatArray, int, int]:
     matrix[1, :] *= k
     matrix[0, 2] += (k - 1) / 2
     matrix[1, 2] += (k - 1) / 2
+    matrix.setflags(write=False)  # cached: shared by every frame
     return matrix, camera.width_px * k, camera.height_px * k
+
+
+@lru_cache(maxsize=32)
+def _inverse(matrix_key: bytes) -> FloatArray:
+    """The inverse of a 3 x 3 matrix given by its bytes (cached: the emulator renders every
+    frame with the same intrinsics and texture, and inverts nothing per frame)."""
+    inverse = np.linalg.inv(np.frombuffer(matrix_key).reshape(3, 3)).astype(np.float64)
+    inverse.setflags(write=False)
+    return inverse
 
 
 @lru_cache(maxsize=8)
@@ -200,7 +211,7 @@ def render_camera_view(
     rotation = camera_to_room(pose)
     corners = np.array([[0, 0, 1], [camera.width_px, 0, 1], [0, camera.height_px, 1],
                         [camera.width_px, camera.height_px, 1], [camera.cx_px, camera.cy_px, 1]])
-    rays = corners @ np.linalg.inv(camera.intrinsic_matrix).T @ rotation.T
+    rays = corners @ _inverse(camera.intrinsic_matrix.tobytes()).T @ rotation.T
     down = -rays[:, 2] / np.linalg.norm(rays, axis=1)
     nearest_m = pose.z_m / down.max() if down.max() > 1e-6 else math.inf
     footprint_m = nearest_m / (max(camera.fx_px, camera.fy_px) * SUPERSAMPLING)
@@ -217,10 +228,11 @@ def render_texture_view(
         return np.full((camera.height_px, camera.width_px), background_grey, np.uint8)
     rotation = camera_to_room(pose)
     centre = np.array([pose.x_m, pose.y_m, pose.z_m])
-    room_to_texel = np.linalg.inv(texture.texel_to_room)
+    room_to_texel = _inverse(texture.texel_to_room.tobytes())
     matrix, width, height = _supersampled(camera)
     corners = np.array([[0, 0], [width - 1, 0], [0, height - 1], [width - 1, height - 1]])
-    corner_rays = (np.column_stack((corners, np.ones(4))) @ np.linalg.inv(matrix).T) @ rotation.T
+    pixel_to_ray = _inverse(matrix.tobytes())
+    corner_rays = (np.column_stack((corners, np.ones(4))) @ pixel_to_ray.T) @ rotation.T
     if not camera.has_distortion and bool(np.all(corner_rays[:, 2] < -1e-9)):
         # Every pixel's ray r meets the floor at c + s r with s = z / -r_z, so in homogeneous
         # coordinates (x, y, 1) ~ (z r_x - x_c r_z, z r_y - y_c r_z, -r_z): one homography
@@ -229,7 +241,7 @@ def render_texture_view(
         ray_to_floor = np.array(
             [[pose.z_m, 0.0, -centre[0]], [0.0, pose.z_m, -centre[1]], [0.0, 0.0, -1.0]]
         )
-        pixel_to_texel = room_to_texel @ ray_to_floor @ rotation @ np.linalg.inv(matrix)
+        pixel_to_texel = room_to_texel @ ray_to_floor @ rotation @ pixel_to_ray
         fine = cv2.warpPerspective(
             texture.image,
             pixel_to_texel,

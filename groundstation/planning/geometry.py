@@ -81,32 +81,43 @@ def box_distance(points: Array, boxes: Array) -> Array:
     return distance
 
 
-def segments_meet_boxes(a: Array, b: Array, boxes: Array) -> npt.NDArray[np.bool_]:
-    """(S, M): does segment a[s]-b[s] meet closed box m? Exact, by the separating axis
-    theorem: they are apart iff the x extents, the y extents, or the projections on the
-    segment's normal do not overlap (a zero-length segment is tested as a point)."""
-    ax, ay, bx, by = a[:, 0:1], a[:, 1:2], b[:, 0:1], b[:, 1:2]
-    overlap_x = (np.maximum(ax, bx) >= boxes[:, 0]) & (np.minimum(ax, bx) <= boxes[:, 2])
-    overlap_y = (np.maximum(ay, by) >= boxes[:, 1]) & (np.minimum(ay, by) <= boxes[:, 3])
+def segment_meets_box(a: Array, b: Array, boxes: Array) -> npt.NDArray[np.bool_]:
+    """Does segment a-b meet closed box `boxes`, elementwise over the broadcast leading axes
+    (a, b (..., 2), boxes (..., 4))? Exact, by the separating axis theorem: they are apart
+    iff the x extents, the y extents, or the projections on the segment's normal do not
+    overlap (a zero-length segment is tested as a point)."""
+    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
+    x0, y0, x1, y1 = boxes[..., 0], boxes[..., 1], boxes[..., 2], boxes[..., 3]
+    overlap_x = (np.maximum(ax, bx) >= x0) & (np.minimum(ax, bx) <= x1)
+    overlap_y = (np.maximum(ay, by) >= y0) & (np.minimum(ay, by) <= y1)
     nx, ny = ay - by, bx - ax  # the segment's normal, unnormalized
-    cx, cy = (boxes[:, 0] + boxes[:, 2]) / 2.0, (boxes[:, 1] + boxes[:, 3]) / 2.0
-    hx, hy = (boxes[:, 2] - boxes[:, 0]) / 2.0, (boxes[:, 3] - boxes[:, 1]) / 2.0
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    hx, hy = (x1 - x0) / 2.0, (y1 - y0) / 2.0
     across = np.abs((cx - ax) * nx + (cy - ay) * ny) <= hx * np.abs(nx) + hy * np.abs(ny)
     meets: npt.NDArray[np.bool_] = overlap_x & overlap_y & across
     return meets
 
 
+def segments_meet_boxes(a: Array, b: Array, boxes: Array) -> npt.NDArray[np.bool_]:
+    """(S, M): does segment a[s]-b[s] meet closed box m? (`segment_meets_box`.)"""
+    return segment_meets_box(a[:, None, :], b[:, None, :], boxes[None, :, :])
+
+
+def point_to_segment(points: Array, a: Array, b: Array) -> Array:
+    """Euclidean distance from point to segment a-b, elementwise over the broadcast leading
+    axes (each (..., 2))."""
+    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    rx, ry = points[..., 0] - a[..., 0], points[..., 1] - a[..., 1]
+    length_sq = dx * dx + dy * dy
+    # A zero-length segment is its point a: any t in [0, 1] gives it.
+    t = np.clip((rx * dx + ry * dy) / np.where(length_sq > 0, length_sq, 1.0), 0.0, 1.0)
+    distance: Array = np.hypot(rx - t * dx, ry - t * dy)
+    return distance
+
+
 def point_segment_distance(points: Array, a: Array, b: Array) -> Array:
     """(K, S) Euclidean distance from each point to each segment a[s]-b[s]."""
-    d = b - a  # (S, 2)
-    length_sq = np.einsum("sk,sk->s", d, d)
-    rel = points[:, None, :] - a[None, :, :]  # (K, S, 2)
-    # A zero-length segment is its point a: any t in [0, 1] gives it.
-    t = np.clip(np.einsum("ksj,sj->ks", rel, d) / np.where(length_sq > 0, length_sq, 1.0),
-                0.0, 1.0)
-    diff = rel - t[:, :, None] * d[None, :, :]
-    distance: Array = np.hypot(diff[..., 0], diff[..., 1])
-    return distance
+    return point_to_segment(points[:, None, :], a[None, :, :], b[None, :, :])
 
 
 def segment_box_distance(a: Array, b: Array, boxes: Array) -> Array:

@@ -9,14 +9,17 @@ straight, collision-free links to nearby free nodes. Shortest paths come from
 `scipy.sparse.csgraph.dijkstra` (compiled, well tested; a few thousand nodes take about a
 millisecond, so A*'s heuristic would not pay for its Python overhead). The node chain is then
 string-pulled: from each kept vertex, jump to the farthest later node in straight sight.
+In big rooms the fine search runs in the corridor of a coarser grid's path (see
+`global_route`), so Dijkstra settles the corridor's nodes, not the whole room's.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
+from scipy.ndimage import binary_dilation
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -29,6 +32,12 @@ Index = npt.NDArray[np.intp]
 # Grid moves to the neighbours east, north, north-east and south-east; the others are the
 # same edges seen from the far end (the graph is undirected).
 _MOVES = ((1, 0), (0, 1), (1, 1), (1, -1))
+# Big rooms: Dijkstra over every fine node grows with the area, so a grid above this many
+# nodes (a 15 m room at 0.05 m) is searched in a corridor about a path found on a grid
+# COARSE_FACTOR times coarser, CORRIDOR_CELLS coarse cells wide on either side.
+WHOLE_GRID_NODES = 90_000
+COARSE_FACTOR = 4
+CORRIDOR_CELLS = 5
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,8 +63,7 @@ class Grid:
         xs = x_min + res * np.arange(int(np.floor((x_max - x_min) / res + 1e-9)) + 1)
         ys = y_min + res * np.arange(int(np.floor((y_max - y_min) / res + 1e-9)) + 1)
         positions = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1)
-        clearance = workspace.clearance(positions.reshape(-1, 2), params.route_clearance_m)
-        return cls(positions, (clearance >= 0.0).reshape(positions.shape[:2]))
+        return cls(positions, workspace.free_on_grid(xs, ys, params.route_clearance_m))
 
 
 def _grid_edges(free: npt.NDArray[np.bool_], res: float) -> tuple[Index, Index, Array]:
@@ -80,14 +88,25 @@ def _links(workspace: Workspace, grid: Grid, point: Array, params: PlannerParams
 ]:
     """Free nodes near `point` reachable by a straight collision-free link, and the lengths."""
     reach_m = params.safety_margin_m + params.route_clearance_m + 3.0 * params.grid_resolution_m
+    # Only the nodes of the square about `point` (one node of slack) can be within reach.
+    low = np.searchsorted(grid.positions[:, 0, 0], point[0] - reach_m) - 1
+    high = np.searchsorted(grid.positions[:, 0, 0], point[0] + reach_m, side="right") + 1
+    low_y = np.searchsorted(grid.positions[0, :, 1], point[1] - reach_m) - 1
+    high_y = np.searchsorted(grid.positions[0, :, 1], point[1] + reach_m, side="right") + 1
+    ny = grid.free.shape[1]
+    rows, cols = np.meshgrid(np.arange(max(low, 0), high), np.arange(max(low_y, 0), high_y),
+                             indexing="ij")
+    window = np.clip(rows, 0, grid.free.shape[0] - 1) * ny + np.clip(cols, 0, ny - 1)
+    window = np.unique(window)  # flat indices in increasing order, as over the whole grid
     flat = grid.positions.reshape(-1, 2)
-    offsets = flat - point
+    offsets = flat[window] - point
     length = np.hypot(offsets[:, 0], offsets[:, 1])
-    candidates: Index = np.flatnonzero(grid.free.ravel() & (length <= reach_m))
+    near = grid.free.ravel()[window] & (length <= reach_m)
+    candidates: Index = window[near]
     sight = workspace.segments_clear(np.broadcast_to(point, (len(candidates), 2)),
                                      flat[candidates])
     linked: Index = candidates[sight]
-    lengths: Array = length[linked]
+    lengths: Array = length[near][sight]
     return linked, lengths
 
 
@@ -107,18 +126,11 @@ def _string_pull(workspace: Workspace, chain: Array, see_extra_m: float) -> Arra
     return vertices
 
 
-def global_route(
-    workspace: Workspace, start: Array, goal: Array, params: PlannerParams
-) -> GlobalRoute | None:
-    """The shortest collision-free route from `start` to `goal`, or None if there is none.
-
-    Start and goal must be in free space. A straight route, when clear, is returned as it is.
-    """
-    see_extra_m = params.route_clearance_m - params.grid_resolution_m / 2.0
-    direct = np.hypot(*(goal - start))
-    if workspace.segments_clear(start[None, :], goal[None, :], see_extra_m)[0]:
-        return GlobalRoute(np.stack([start, goal]), float(direct))
-    grid = Grid.over(workspace, params)
+def _grid_path(
+    workspace: Workspace, grid: Grid, start: Array, goal: Array, params: PlannerParams
+) -> tuple[Array, Index, float] | None:
+    """The shortest 8-connected path over the free nodes of `grid`: its points from start to
+    goal, the flat indices of its grid nodes, and its length; None if there is none."""
     heads, tails, lengths = _grid_edges(grid.free, params.grid_resolution_m)
     nodes = grid.free.size
     start_node, goal_node = nodes, nodes + 1
@@ -133,10 +145,62 @@ def global_route(
                                      return_predecessors=True)
     if not np.isfinite(distance[start_node]):
         return None
-    chain_nodes = [start_node]
+    chain_nodes = [int(predecessor[start_node])]
     while chain_nodes[-1] != goal_node:
         chain_nodes.append(int(predecessor[chain_nodes[-1]]))
-    flat = grid.positions.reshape(-1, 2)
-    chain = np.array([start if n == start_node else goal if n == goal_node else flat[n]
-                      for n in chain_nodes])
-    return GlobalRoute(_string_pull(workspace, chain, see_extra_m), float(distance[start_node]))
+    inner = np.array(chain_nodes[:-1], dtype=np.intp)
+    chain = np.concatenate([start[None, :], grid.positions.reshape(-1, 2)[inner], goal[None, :]])
+    return chain, inner, float(distance[start_node])
+
+
+def _corridor(
+    workspace: Workspace, grid: Grid, start: Array, goal: Array, params: PlannerParams
+) -> npt.NDArray[np.bool_] | None:
+    """The fine nodes within `CORRIDOR_CELLS` coarse cells of the shortest path on a grid
+    `COARSE_FACTOR` times coarser (None if that grid has no path: its wider clearance can
+    close a passage the fine grid has)."""
+    res = COARSE_FACTOR * params.grid_resolution_m
+    coarse_params = replace(params, grid_resolution_m=res,
+                            route_clearance_m=max(params.route_clearance_m, res / 2.0))
+    coarse = Grid.over(workspace, coarse_params)
+    found = _grid_path(workspace, coarse, start, goal, coarse_params)
+    if found is None:
+        return None
+    near = np.zeros(coarse.free.size, dtype=bool)
+    near[found[1]] = True
+    near = binary_dilation(near.reshape(coarse.free.shape), np.ones((3, 3), dtype=bool),
+                           iterations=CORRIDOR_CELLS)
+    # Each fine node takes the mark of the coarse node nearest to it.
+    i = np.minimum(np.rint(np.arange(grid.free.shape[0]) / COARSE_FACTOR).astype(np.intp),
+                   near.shape[0] - 1)
+    j = np.minimum(np.rint(np.arange(grid.free.shape[1]) / COARSE_FACTOR).astype(np.intp),
+                   near.shape[1] - 1)
+    corridor: npt.NDArray[np.bool_] = near[np.ix_(i, j)]
+    return corridor
+
+
+def global_route(
+    workspace: Workspace, start: Array, goal: Array, params: PlannerParams
+) -> GlobalRoute | None:
+    """The shortest collision-free route from `start` to `goal`, or None if there is none.
+
+    Start and goal must be in free space. A straight route, when clear, is returned as it is.
+    A grid of more than `WHOLE_GRID_NODES` nodes is searched first within the corridor of a
+    coarser grid's path, and whole only when that corridor holds no path.
+    """
+    see_extra_m = params.route_clearance_m - params.grid_resolution_m / 2.0
+    direct = np.hypot(*(goal - start))
+    if workspace.segments_clear(start[None, :], goal[None, :], see_extra_m)[0]:
+        return GlobalRoute(np.stack([start, goal]), float(direct))
+    grid = Grid.over(workspace, params)
+    found = None
+    if grid.free.size > WHOLE_GRID_NODES:
+        corridor = _corridor(workspace, grid, start, goal, params)
+        if corridor is not None:
+            found = _grid_path(workspace, Grid(grid.positions, grid.free & corridor), start,
+                               goal, params)
+    found = found or _grid_path(workspace, grid, start, goal, params)
+    if found is None:
+        return None
+    chain, _, length_m = found
+    return GlobalRoute(_string_pull(workspace, chain, see_extra_m), length_m)

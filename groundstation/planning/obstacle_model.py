@@ -26,10 +26,10 @@ from groundstation.planning.geometry import (
     box_distance,
     boxes_array,
     inflate,
-    point_segment_distance,
+    point_to_segment,
     room_array,
     segment_box_distance,
-    segments_meet_boxes,
+    segment_meets_box,
     wall_distance,
 )
 
@@ -105,26 +105,66 @@ class Workspace:
         result: Array = np.minimum(walls, boxes)
         return result
 
+    def free_on_grid(self, xs: Array, ys: Array, extra_m: float) -> npt.NDArray[np.bool_]:
+        """(len(xs), len(ys)): is clearance(extra_m) >= 0 at each node (xs[i], ys[j])? The
+        same mask as `clearance` on every node, but each box only visits the nodes of its own
+        window (those it can be within reach of), so the cost grows with the room's area plus
+        the boxes' windows, not with their product. xs and ys must be increasing."""
+        reach_m = self.margin_m + extra_m
+        wall_x = np.minimum(xs - self.room[0], self.room[2] - xs)
+        wall_y = np.minimum(ys - self.room[1], self.room[3] - ys)
+        free: npt.NDArray[np.bool_] = (
+            np.minimum(wall_x[:, None], wall_y[None, :]) - self.margin_m - extra_m >= 0.0)
+        for box in self.boxes:
+            # Beyond this window (one node of slack against rounding) a node's gap along one
+            # axis exceeds the reach on its own.
+            i0 = max(int(np.searchsorted(xs, box[0] - reach_m)) - 1, 0)
+            i1 = int(np.searchsorted(xs, box[2] + reach_m, side="right")) + 1
+            j0 = max(int(np.searchsorted(ys, box[1] - reach_m)) - 1, 0)
+            j1 = int(np.searchsorted(ys, box[3] + reach_m, side="right")) + 1
+            window = np.stack(np.meshgrid(xs[i0:i1], ys[j0:j1], indexing="ij"), axis=-1)
+            distance = box_distance(window.reshape(-1, 2), box[None, :])[:, 0]
+            blocked = (distance - self.margin_m - extra_m < 0.0).reshape(window.shape[:2])
+            free[i0:i1, j0:j1] &= ~blocked
+        return free
+
     def segments_clear(self, a: Array, b: Array, extra_m: float = 0.0) -> npt.NDArray[np.bool_]:
         """(S,) whether segment a[s]-b[s] stays in the free space shrunk by `extra_m`.
 
         The free room is convex, so both endpoints inside means the whole segment is. A
         safety region (a box grown by r with rounded corners) is the union of the box grown
-        by r along x, the box grown by r along y, and discs of radius r at its corners.
+        by r along x, the box grown by r along y, and discs of radius r at its corners. All
+        three lie within the box grown by r along both axes, so only the (segment, box)
+        pairs that meet that are tested exactly: in a big room a segment is near a few boxes,
+        not all.
         """
         reach_m = self.margin_m + extra_m
         inner = inflate(self.room[None, :], -reach_m)[0]
-        inside: npt.NDArray[np.bool_] = np.all(
+        clear: npt.NDArray[np.bool_] = np.all(
             (a >= inner[:2]) & (a <= inner[2:]) & (b >= inner[:2]) & (b <= inner[2:]), axis=1
         )
         if len(self.boxes) == 0:
-            return inside
-        grown = np.concatenate([self.boxes + np.array([-reach_m, 0.0, reach_m, 0.0]),
-                                self.boxes + np.array([0.0, -reach_m, 0.0, reach_m])])
-        in_rects = segments_meet_boxes(a, b, grown).any(axis=1)
-        corners = self.boxes[:, [0, 1, 2, 1, 2, 3, 0, 3]].reshape(-1, 2)
-        in_discs = (point_segment_distance(corners, a, b) < reach_m).any(axis=0)
-        clear: npt.NDArray[np.bool_] = inside & ~in_rects & ~in_discs
+            return clear
+        low, high = np.minimum(a, b), np.maximum(a, b)
+        reach = inflate(self.boxes, reach_m)
+        # First the boxes near any of the segments at all, then the pairs.
+        near = np.flatnonzero(np.all(reach[:, :2] <= high.max(axis=0), axis=1)
+                              & np.all(reach[:, 2:] >= low.min(axis=0), axis=1))
+        close = reach[near]
+        s, m = np.nonzero((low[:, None, 0] <= close[:, 2]) & (high[:, None, 0] >= close[:, 0])
+                          & (low[:, None, 1] <= close[:, 3]) & (high[:, None, 1] >= close[:, 1]))
+        m = near[m]
+        # A long diagonal segment's bounding box overlaps many boxes it passes far from: one
+        # separating-axis test against the fully grown box drops those before the exact ones.
+        passing = segment_meets_box(a[s], b[s], reach[m])
+        s, m = s[passing], m[passing]
+        boxes = self.boxes[m]
+        in_rects = (
+            segment_meets_box(a[s], b[s], boxes + np.array([-reach_m, 0.0, reach_m, 0.0]))
+            | segment_meets_box(a[s], b[s], boxes + np.array([0.0, -reach_m, 0.0, reach_m])))
+        corners = boxes[:, [0, 1, 2, 1, 2, 3, 0, 3]].reshape(-1, 4, 2)
+        in_discs = (point_to_segment(corners, a[s, None, :], b[s, None, :]) < reach_m).any(axis=1)
+        clear[s[in_rects | in_discs]] = False
         return clear
 
     def step_collides(self, a: Array, b: Array, clearance_a: float, clearance_b: float) -> bool:

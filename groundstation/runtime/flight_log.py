@@ -291,9 +291,14 @@ def read_flight_log(path: Path) -> Iterator[dict[str, Any]]:
             if torn_tail and number == len(lines):
                 return
             raise InputError(f"{path}:{number}: not a flight-log record") from None
-        if not isinstance(record, dict) or not isinstance(record.get("kind"), str):
-            raise InputError(f"{path}:{number}: not a flight-log record (no 'kind')")
-        problem = _problem(record, RECORD_FIELDS.get(record["kind"], {}), "")
-        if problem is not None:
-            raise InputError(f"{path}:{number}: a {record['kind']!r} record: {problem}")
-        yield record
+        yield checked_record(record, f"{path}:{number}")
+
+
+def checked_record(record: Any, where: str) -> dict[str, Any]:
+    """`record` when the log's readers can use it, else an InputError naming `where`."""
+    if not isinstance(record, dict) or not isinstance(record.get("kind"), str):
+        raise InputError(f"{where}: not a flight-log record (no 'kind')")
+    problem = _problem(record, RECORD_FIELDS.get(record["kind"], {}), "")
+    if problem is not None:
+        raise InputError(f"{where}: a {record['kind']!r} record: {problem}")
+    return record

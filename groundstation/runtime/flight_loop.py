@@ -43,6 +43,7 @@ from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
 from groundstation.errors import GroundstationError, LinkTimeoutError
 from groundstation.flight.core import FlightCore
+from groundstation.flight.events import FlightEvent
 from groundstation.flight.navigator import PlanAnswer, PlanRequest, design
 from groundstation.flight.tick_io import (
     AIRBORNE,
@@ -59,7 +60,7 @@ from groundstation.localization.fix import Fix
 from groundstation.localization.localizer import Localizer
 from groundstation.mailbox import Mailbox
 from groundstation.planning.params import PlannerParams
-from groundstation.ports import Bus, Clock, CommandInbox, DroneLink
+from groundstation.ports import Bus, Clock, CommandInbox, DroneLink, VisionSink
 from groundstation.runtime.flight_log import FlightLogWriter
 from groundstation.runtime.params import RuntimeParams
 from groundstation.runtime.records import (
@@ -89,6 +90,7 @@ Localize = Callable[[CameraFrame, Telemetry | None], Fix | None]
 
 WALL_GRACE_S = 2.0  # a link call gets its own timeout plus this, on the wall clock
 TELEMETRY_HISTORY = 64  # samples kept to find the attitude at a frame's capture
+START_QUALITY = 0.1  # the mission's start as a position, before the first tile fix
 
 
 def tile_localizer(localizer: Localizer) -> Localize:
@@ -161,6 +163,7 @@ class FlightRuntime:
         self.period_s = control.loop_period_s
         self.stats = TickStats()
         self._phase = Phase.CHECKS  # as of the last tick
+        self._fixed = False  # a tile fix came (the start position is no longer sent)
         self._telemetry: Mailbox[Telemetry] = Mailbox("telemetry", params.telemetry_buffer)
         self._frames: Mailbox[CameraFrame] = Mailbox.latest_value("frames")
         self._ranges: Mailbox[RangeReading] = Mailbox("ranges", params.range_buffer)
@@ -300,6 +303,7 @@ class FlightRuntime:
                 k += behind
             began = time.perf_counter()
             inputs = self._gather(start)
+            self._pass_on(inputs)
             out = core.step(inputs)
             self._phase = out.snapshot.phase
             self._carry_out(out, group)
@@ -314,9 +318,12 @@ class FlightRuntime:
                 self._publish("state", schema.state_payload(schema.state_report(
                     out.snapshot, vehicle=self.params.vehicle, unix_time_s=time.time(),
                     link_connected=self.link.connected, figures=figures)))
+            # Flushed with each tick (one write a tick, to the OS, no fsync): a kill -9
+            # loses at most the tick under way, within R10's 100 ms.
             self._write({**tick_record(out), "timing": {
                 "compute_ms": compute_ms, "lateness_ms": (start - deadline) * 1000.0,
-                "latency_ms": latency_ms, "overrun": overran, "skipped": max(0, behind)}})
+                "latency_ms": latency_ms, "overrun": overran, "skipped": max(0, behind)}},
+                force=True)
             if self._on_tick is not None:
                 self._on_tick(TickView(out.snapshot, figures))
             if out.done:
@@ -326,7 +333,10 @@ class FlightRuntime:
     async def _design(self, request: PlanRequest) -> None:
         """A re-plan costs more than a tick: it runs in a worker thread, the core holds the
         drone meanwhile and gets the answer at the first tick after it is done."""
-        self._plans.append(await asyncio.to_thread(design, request, time.perf_counter))
+        answer = await asyncio.to_thread(design, request, time.perf_counter)
+        # Appended after the await: `self._plans.append(await ...)` would bind the list the
+        # next tick may already have taken (and replaced), and the answer would be lost.
+        self._plans.append(answer)
 
     def _gather(self, now_s: float) -> TickInputs:
         if self._inline:
@@ -368,10 +378,7 @@ class FlightRuntime:
         if out.plan is not None:
             group.create_task(self._design(out.plan), name=f"plan-{out.plan.number}")
         for event in out.events:
-            self._write(event_record(event))
-            self._publish("events", schema.event_payload(
-                vehicle=self.params.vehicle, time_s=event.time_s, unix_time_s=time.time(),
-                kind=event.kind, message=event.message, details=event.details))
+            self._emit(event)
         tick = out.snapshot
         if out.path_changed and tick.path is not None:
             path = tick.path
@@ -387,7 +394,35 @@ class FlightRuntime:
                 inflation_m=self.planner.safety_margin_m, known=obstacles.known,
                 sensed=obstacles.sensed))
 
+    def _pass_on(self, inputs: TickInputs) -> None:
+        """What the link, not the core, acts on: the positions for a vehicle that estimates
+        its own (`VisionSink`)."""
+        if isinstance(self.link, VisionSink):
+            self._send_positions(self.link, inputs)
+
+    def _send_positions(self, sink: VisionSink, inputs: TickInputs) -> None:
+        """Every tile fix; before the first one, on the ground and while taking off, the
+        mission's start (where the drone was put down, trusted as a poor fix): the camera
+        reads no tile from the floor, and the autopilot needs a position to arm in its
+        position modes (ArduPilot GUIDED, PX4 OFFBOARD)."""
+        fixes = [(r.capture_time_s, r.fix) for r in inputs.fixes if r.fix is not None]
+        for time_s, fix in fixes:
+            sink.send_position(time_s, fix.x_m, fix.y_m, fix.altitude_m, fix.yaw_rad, fix.quality)
+        self._fixed = self._fixed or bool(fixes)
+        if self._fixed or self._phase not in (Phase.CHECKS, Phase.TAKEOFF) or not self._history:
+            return
+        latest = self._history[-1]
+        x_m, y_m = self.scenario.mission.start
+        sink.send_position(inputs.now_s, x_m, y_m, latest.altitude_m, latest.yaw_rad,
+                           START_QUALITY)
+
     # ---- outputs --------------------------------------------------------------------------
+
+    def _emit(self, event: FlightEvent) -> None:
+        self._write(event_record(event))
+        self._publish("events", schema.event_payload(
+            vehicle=self.params.vehicle, time_s=event.time_s, unix_time_s=time.time(),
+            kind=event.kind, message=event.message, details=event.details))
 
     def _publish(self, topic: schema.Topic, payload: Mapping[str, object]) -> None:
         if self.bus is not None:

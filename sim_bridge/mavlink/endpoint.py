@@ -20,8 +20,10 @@ from groundstation.link.mavlink.signing import (
     load_key,
     save_timestamp,
 )
+from sim_bridge.config import PARAM_PRESETS
 from sim_bridge.drone import SimDrone
 from sim_bridge.mavlink.firmware import MavlinkVehicle
+from sim_bridge.mavlink.parameters import ParameterTable
 from sim_bridge.protocols import Address, VideoStream, add_bind_argument, parse_address
 from sim_bridge.runner import Runner
 from sim_bridge.udp import UdpSocket, bind_udp
@@ -52,7 +54,7 @@ class UdpEndpoint:
         signed = f", signed with {self.signing.path}" if self.signing is not None else ""
         return [
             f"mavlink: udp {host}:{port}, system {self.vehicle.system_id} "
-            f"component {self.vehicle.component_id}{to}{signed}"
+            f"component {self.vehicle.component_id}{to}{signed}, autopilot {self.vehicle.autopilot}"
         ]
 
     def counters(self) -> dict[str, int]:
@@ -72,13 +74,23 @@ async def open_mavlink(
     now: Callable[[], float],
     video: VideoStream | None = None,
     signing: SigningKey | None = None,
+    autopilot: str | None = None,
+    params_file: str | None = None,
+    params_preset: str | None = None,
 ) -> UdpEndpoint:
-    """Bind `bind` (port 0: any free one) and serve the vehicle there. OSError if busy."""
+    """Bind `bind` (port 0: any free one) and serve the vehicle there. OSError if busy.
+    `autopilot`: the personality (None: `[sim.mavlink] autopilot`); `params_file`: the JSON
+    file its changed parameters persist in (None: in memory only); `params_preset`: what its
+    parameters boot with (None: `[sim.mavlink] params_preset`)."""
     timestamp = first_timestamp(signing, time.time()) if signing is not None else 0
+    cfg = sim.config.mavlink
+    parameters = ParameterTable.for_autopilot(autopilot or cfg.autopilot, params_file,
+                                              params_preset or cfg.params_preset)
     socket = await bind_udp(*bind)
     vehicle = MavlinkVehicle(sim, send=socket.send, now=now, gcs=gcs, video=video,
                              signing_key=signing.secret if signing is not None else None,
-                             signing_timestamp=timestamp)
+                             signing_timestamp=timestamp, autopilot=autopilot,
+                             parameters=parameters)
     socket.receive_with(vehicle.receive_datagram)
     return UdpEndpoint(vehicle, socket, signing)
 
@@ -115,6 +127,21 @@ def add_arguments(group: argparse._ArgumentGroup) -> None:
         help="sign MAVLink 2 with the 32-byte key in PATH (owner-only permissions) and obey "
         "only frames signed with it (default: unsigned)",
     )
+    group.add_argument(
+        "--mavlink-params-file",
+        metavar="PATH",
+        default=None,
+        help="keep the autopilot's changed parameters in this JSON file, read at start and "
+        "written on every PARAM_SET (default: in memory, the boot values each run)",
+    )
+    group.add_argument(
+        "--mavlink-params-preset",
+        choices=PARAM_PRESETS,
+        default=None,
+        help="the parameters the autopilot boots with: indoor (the vision set-up and a GCS "
+        "failsafe that lands) or firmware (the firmware defaults); default: "
+        "[sim.mavlink] params_preset (indoor); a params file overrides either",
+    )
 
 
 async def open_endpoint(
@@ -128,4 +155,7 @@ async def open_endpoint(
         now=runner.sync,
         video=video,
         signing=signing,
+        autopilot=args.autopilot,
+        params_file=args.mavlink_params_file,
+        params_preset=args.mavlink_params_preset,
     )

@@ -12,18 +12,26 @@ station's names) add up per datagram: `rx_datagrams == accepted + rejections`. A
 addressed to another system or component is the vehicle's own rule: not executed, counted
 `rx_wrong_target` (a frame the codec accepted).
 
-Who is obeyed, like ArduPilot's SYSID_MYGCS: MANUAL_CONTROL, COMMAND_LONG and the GCS
-heartbeat that feeds the link-loss failsafe are taken only from the configured ground-station
-system id (`[sim.mavlink] gcs_system_id`, 255 by default); any other sender's are ignored and
-counted `rx_not_my_gcs`. With a signing key (`signing_key`), the codec reads only frames signed
-with it and every frame sent is signed.
+Who it is: the personality (`sim_bridge.mavlink.personality`): `ardupilot` (the default),
+`px4` or `generic`, from `[sim.mavlink] autopilot` or the caller. It answers for the
+HEARTBEAT's autopilot and modes, the sticks, mode changes, take-off, setpoints and vision
+fixes; the rest (streams, message intervals, disarm, unknown commands) is the vehicle's.
+
+Who is obeyed, like ArduPilot's SYSID_MYGCS: the generic vehicle takes every message only
+from the configured ground-station system id (`[sim.mavlink] gcs_system_id`, 255 by
+default); ArduPilot and PX4 gate only MANUAL_CONTROL and the GCS heartbeat of the failsafe
+so (ArduPilot: the SYSID_MYGCS parameter), and take commands, setpoints and fixes from any
+system, as the real ones do. What is ignored so is counted `rx_not_my_gcs`. With a signing
+key (`signing_key`), the codec reads only frames signed with it and every frame sent is
+signed.
 
 Addressing, like SITL: telemetry goes to the configured ground-station address and to every
 peer that sent a valid MAVLink frame in the last `peer_timeout_s`.
 
 Frames at the edge (the core speaks the project's frames, see ground-pattern.md):
-- MANUAL_CONTROL -> Command (each axis / 1000; INT16_MAX = axis unused = 0; any other value
-  beyond +-1000 is the codec's `rx_out_of_range`):
+- MANUAL_CONTROL of the generic vehicle -> Command (ArduPilot and PX4: their RC
+  convention, see `personality.py`) (each axis / 1000; INT16_MAX = axis unused = 0; any
+  other value beyond +-1000 is the codec's `rx_out_of_range`):
   x -> forward (+ = forward), y -> left = -y (MAVLink + = right), z -> up (vertical speed;
   0 holds the altitude, -1000..1000, not a 0..1000 throttle), r -> yaw_ccw = -r (MAVLink
   + = clockwise, as PX4 and ArduPilot read it).
@@ -48,48 +56,34 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.link.mavlink.codec import (
-    AXIS_FULL_SCALE,
     AXIS_UNUSED,
     MavlinkCodec,
     enable_signing,
 )
-from groundstation.types import Command
 from sim_bridge.drone import CommandOutcome, CommandVerdict, SimDrone, VehiclePhase
+from sim_bridge.mavlink import telemetry_messages
+from sim_bridge.mavlink.external_nav import VehicleEstimate
+from sim_bridge.mavlink.param_protocol import ENCODING, ParameterServer
+from sim_bridge.mavlink.param_protocol import HANDLED as PARAM_MESSAGES
+from sim_bridge.mavlink.parameters import ParameterTable
+from sim_bridge.mavlink.personality import VERDICT_RESULT, make_personality
 from sim_bridge.protocols import Address, VideoStream
 from sim_bridge.runner import TIME_EPS_S
 
-HANDLED = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "COMMAND_LONG"})
+HANDLED = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "COMMAND_LONG", "SET_MODE",
+                     "SET_POSITION_TARGET_LOCAL_NED", "VISION_POSITION_ESTIMATE",
+                     "SET_GPS_GLOBAL_ORIGIN", "ODOMETRY", "RC_CHANNELS_OVERRIDE",
+                     "PING"}) | PARAM_MESSAGES
 """The messages the vehicle reads: the codec counts any other as `rx_not_whitelisted`."""
 UINT16_MAX = 65535
 FORCE_DISARM_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in the air
 
-VERDICT_RESULT = {
-    CommandVerdict.ACCEPTED: mavlink.MAV_RESULT_ACCEPTED,
-    CommandVerdict.TEMPORARILY_REJECTED: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
-    CommandVerdict.DENIED: mavlink.MAV_RESULT_DENIED,
-}
 LANDED_STATE = {
     VehiclePhase.LANDED: mavlink.MAV_LANDED_STATE_ON_GROUND,
     VehiclePhase.TAKING_OFF: mavlink.MAV_LANDED_STATE_TAKEOFF,
     VehiclePhase.FLYING: mavlink.MAV_LANDED_STATE_IN_AIR,
     VehiclePhase.LANDING: mavlink.MAV_LANDED_STATE_LANDING,
 }
-# HEARTBEAT custom_mode: the flight phase.
-CUSTOM_MODE = {
-    VehiclePhase.LANDED: 0,
-    VehiclePhase.TAKING_OFF: 1,
-    VehiclePhase.FLYING: 2,
-    VehiclePhase.LANDING: 3,
-}
-SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_OPTICAL_FLOW
-    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-)
 
 
 @dataclass
@@ -146,9 +140,13 @@ class MavlinkVehicle:
         video: VideoStream | None = None,
         signing_key: bytes | None = None,
         signing_timestamp: int = 0,
+        autopilot: str | None = None,
+        parameters: ParameterTable | None = None,
     ) -> None:
         """`now()` brings the world up to the present and returns it (the runner's `sync`);
-        `signing_key`: sign and verify with it, from `signing_timestamp` on."""
+        `signing_key`: sign and verify with it, from `signing_timestamp` on; `autopilot`: the
+        personality (None: `[sim.mavlink] autopilot`); `parameters`: its table (None: a fresh
+        one booted with `[sim.mavlink] params_preset`)."""
         self.sim = sim
         self._send = send
         self._now = now
@@ -169,6 +167,11 @@ class MavlinkVehicle:
         self._encoder = _Encoder(self.system_id, self.component_id, self._broadcast)
         if signing_key is not None:
             enable_signing(self._encoder.mav, signing_key, signing_timestamp)
+        self.autopilot = autopilot or cfg.mavlink.autopilot
+        self.parameters = parameters or ParameterTable.for_autopilot(
+            self.autopilot, preset=cfg.mavlink.params_preset)
+        self.personality = make_personality(self.autopilot, sim, self.parameters,
+                                            self.statustext)
         rates = cfg.mavlink
         defaults: dict[int, float | None] = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: _interval(rates.heartbeat_rate_hz),
@@ -194,6 +197,12 @@ class MavlinkVehicle:
             mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: self._obstacle_distance,
             mavlink.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION: self._video_stream_information,
         }
+        telemetry = telemetry_messages.TelemetryMessages(self, self._encoder.mav, HANDLED)
+        self._builders.update(telemetry.builders())  # AUTOPILOT_VERSION: on request only
+        defaults.update({msg_id: _interval(rate_hz or 0.0)
+                         for msg_id, rate_hz in telemetry.default_rates_hz().items()})
+        self._params = ParameterServer(self.parameters, self._encoder.mav, self._emit,
+                                       encoding=ENCODING[self.autopilot], say=self.statustext)
         t = sim.time_s
         self._streams = {
             msg_id: _Stream(interval, interval, anchor_s=t) for msg_id, interval in defaults.items()
@@ -202,15 +211,16 @@ class MavlinkVehicle:
     # ----- scheduled output (the runner calls these) -----------------------------------------
 
     def next_due_s(self) -> float:
-        return min((s.next_due_s for s in self._streams.values()), default=math.inf)
+        return min([self._params.next_due_s(), *(s.next_due_s for s in self._streams.values())])
 
     def pump(self, t_s: float) -> None:
         """Send every stream message due at or before t_s."""
         self._expire_peers(t_s)
         for msg_id, stream in self._streams.items():
             if stream.next_due_s <= t_s + TIME_EPS_S:
-                self._emit(self._builders[msg_id](t_s))
+                self._emit_each(self._builders[msg_id](t_s))
                 stream.sent(t_s)
+        self._params.pump(t_s)  # the parameter list, paced
 
     # ----- input -----------------------------------------------------------------------------
 
@@ -224,18 +234,40 @@ class MavlinkVehicle:
             return
         now = self._now()
         self._peers[addr] = now
+        personality = self.personality
         for frame in frames:
             message = frame.message
             kind = message.get_type()
-            if frame.sysid != self.sim.config.mavlink.gcs_system_id:
+            if frame.sysid != self.gcs_system_id and personality.gated(kind):
                 self.rx_not_my_gcs += 1  # a stranger: heard (a peer), never obeyed
             elif kind == "HEARTBEAT":
                 if message.type == mavlink.MAV_TYPE_GCS:
-                    self.sim.note_gcs_heartbeat()
+                    personality.gcs_heartbeat(now)
             elif kind == "MANUAL_CONTROL":
-                self._manual_control(message)
-            else:  # COMMAND_LONG, the last of `HANDLED`
+                self._manual_control(message, now)
+            elif kind == "COMMAND_LONG":
                 self._command_long(message, now)
+            elif kind == "SET_MODE":
+                self._set_mode(message, now)
+            elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+                if self._for_us(message.target_system, message.target_component):
+                    personality.setpoint(message, now)
+            elif kind == "VISION_POSITION_ESTIMATE":
+                personality.vision(message, now)
+            elif kind == "ODOMETRY":
+                personality.odometry(message, now)
+            elif kind == "RC_CHANNELS_OVERRIDE":
+                if self._for_us(message.target_system, message.target_component):
+                    personality.rc_override([message.chan1_raw, message.chan2_raw,
+                                             message.chan3_raw, message.chan4_raw], now)
+            elif kind in PARAM_MESSAGES:
+                if self._for_us(message.target_system, message.target_component):
+                    self._params.handle(message, now)
+            elif kind == "PING":
+                if message.target_system == 0:  # a request (a reply would name us)
+                    self._emit(telemetry_messages.ping_reply(self._encoder.mav, message))
+            else:  # SET_GPS_GLOBAL_ORIGIN, the last of `HANDLED`
+                self._set_origin(message)
 
     @property
     def signing_timestamp(self) -> int:
@@ -249,18 +281,54 @@ class MavlinkVehicle:
         self.rx_wrong_target += 1
         return False
 
-    def _manual_control(self, m: Any) -> None:
+    @property
+    def gcs_system_id(self) -> int:
+        """The only system whose sticks and failsafe heartbeat count (SYSID_MYGCS)."""
+        if "SYSID_MYGCS" in self.parameters:
+            return int(self.parameters.get("SYSID_MYGCS"))
+        return self.sim.config.mavlink.gcs_system_id
+
+    def _manual_control(self, m: Any, now: float) -> None:
         if not self._for_us(m.target):
             return
-        x, y, z, r = (0.0 if v == AXIS_UNUSED else v / AXIS_FULL_SCALE
-                      for v in (m.x, m.y, m.z, m.r))
-        self.sim.set_stick(Command(forward=x, left=-y, up=z, yaw_ccw=-r))
+        x, y, z, r = (None if v == AXIS_UNUSED else int(v) for v in (m.x, m.y, m.z, m.r))
+        self.personality.manual_control(x, y, z, r, now)
+
+    def _set_mode(self, m: Any, now: float) -> None:
+        """SET_MODE answered as ArduPilot does (COMMAND_ACK of command 11) or PX4 (it runs it
+        as DO_SET_MODE, 176); the generic vehicle has no modes and does not answer."""
+        if not self._for_us(m.target_system):
+            return
+        result = self.personality.set_mode(int(m.base_mode), int(m.custom_mode), now)
+        if result is None:
+            return
+        command = (mavlink.MAV_CMD_DO_SET_MODE if self.autopilot == "px4"
+                   else mavlink.MAVLINK_MSG_ID_SET_MODE)
+        src = m.get_header()
+        self._emit(self._encoder.mav.command_ack_encode(
+            command, result, target_system=src.srcSystem, target_component=src.srcComponent))
+
+    def _set_origin(self, m: Any) -> None:
+        """SET_GPS_GLOBAL_ORIGIN: the EKF origin (the first one counts); answered with the
+        origin in use as GPS_GLOBAL_ORIGIN, as ArduPilot does."""
+        if not self._for_us(m.target_system) or self.personality.mode is None:
+            return
+        self.personality.set_origin(int(m.latitude), int(m.longitude), int(m.altitude))
+        origin = self.personality.estimate.origin
+        assert origin is not None
+        self._emit(self._encoder.mav.gps_global_origin_encode(
+            *origin, round(self.sim.time_s * 1e6)))
 
     def _command_long(self, m: Any, now: float) -> None:
         if not self._for_us(m.target_system, m.target_component):
             return
         cmd = int(m.command)
         followup: mavlink.MAVLink_message | None = None
+        params = [float(m.param1), m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
+        result = self.personality.command(cmd, params, now)
+        if result is not None:
+            self._ack(m, result)
+            return
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             outcome = self._arm_disarm(m.param1, m.param2)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
@@ -274,12 +342,19 @@ class MavlinkVehicle:
             outcome, followup = self._get_message_interval(m.param1)
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             outcome, followup = self._request_message(m.param1, now)
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            outcome, followup = self._request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now)
+        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
+            outcome, followup = self._request_message(mavlink.MAVLINK_MSG_ID_HOME_POSITION, now)
+            if not followup:  # the legacy request fails without a home, as on ArduPilot
+                self._ack(m, mavlink.MAV_RESULT_FAILED)
+                return
         else:
             self._ack(m, mavlink.MAV_RESULT_UNSUPPORTED)
             return
         self._ack(m, VERDICT_RESULT[outcome.verdict])
         if followup is not None:
-            self._emit(followup)
+            self._emit_each(followup)
 
     def _arm_disarm(self, param1: float, param2: float) -> CommandOutcome:
         if param1 == 1.0:
@@ -325,10 +400,11 @@ class MavlinkVehicle:
     def _request_message(
         self, msg: float, now: float
     ) -> tuple[CommandOutcome, mavlink.MAVLink_message | None]:
-        msg_id = self._stream_id(msg)
-        if msg_id is None:
+        """Any message the vehicle builds; ACCEPTED even if it has nothing to say (no home yet),
+        as ArduPilot answers."""
+        if not math.isfinite(msg) or msg != int(msg) or int(msg) not in self._builders:
             return CommandOutcome(CommandVerdict.DENIED, "not available"), None
-        return CommandOutcome(CommandVerdict.ACCEPTED, ""), self._builders[msg_id](now)
+        return CommandOutcome(CommandVerdict.ACCEPTED, ""), self._builders[int(msg)](now)
 
     def _ack(self, m: Any, result: int) -> None:
         src = m.get_header()
@@ -342,6 +418,11 @@ class MavlinkVehicle:
 
     def _emit(self, message: mavlink.MAVLink_message) -> None:
         self._encoder.mav.send(message)
+
+    def _emit_each(self, built: mavlink.MAVLink_message | list[mavlink.MAVLink_message]) -> None:
+        """What a builder made: one message, or a list (none: nothing to say now)."""
+        for message in built if isinstance(built, list) else [built]:
+            self._emit(message)
 
     def _broadcast(self, frame: bytes) -> None:
         targets = set(self._peers)
@@ -359,35 +440,53 @@ class MavlinkVehicle:
         for addr in [a for a, seen in self._peers.items() if t_s - seen > timeout]:
             del self._peers[addr]
 
+    # ----- what the builders read (the personality's view) -----------------------------------
+
+    @property
+    def autopilot_id(self) -> int:
+        return self.personality.autopilot_id
+
+    @property
+    def mode_name(self) -> str:
+        mode = self.personality.mode
+        return self.sim.phase.value if mode is None else mode.name
+
+    @property
+    def custom_mode(self) -> int:
+        return self.personality.custom_mode()
+
+    @property
+    def base_mode(self) -> int:
+        return self.personality.base_mode()
+
+    @property
+    def estimate(self) -> VehicleEstimate:
+        return self.personality.estimate
+
+    @property
+    def home_ned_m(self) -> tuple[float, float, float] | None:
+        return self.personality.home_ned_m
+
+    def prearm_failures(self) -> list[str]:
+        return self.personality.prearm_failures()
+
+    def statustext(self, severity: int, text: str) -> None:
+        """Send a STATUSTEXT now (MAVLink caps it at 50 characters)."""
+        self._emit(self._encoder.mav.statustext_encode(severity, text.encode("ascii")[:50]))
+
     def _heartbeat(self, t_s: float) -> mavlink.MAVLink_message:
-        sim = self.sim
-        base = (
-            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-            | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        )
-        if sim.armed:
-            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if sim.airborne and sim.watchdog.gcs_lost:
-            status = mavlink.MAV_STATE_CRITICAL
-        elif sim.armed:
-            status = mavlink.MAV_STATE_ACTIVE
-        else:
-            status = mavlink.MAV_STATE_STANDBY
         return self._encoder.mav.heartbeat_encode(
             mavlink.MAV_TYPE_QUADROTOR,
-            mavlink.MAV_AUTOPILOT_GENERIC,
-            base,
-            CUSTOM_MODE[sim.phase],
-            status,
+            self.personality.autopilot_id,
+            self.personality.base_mode(),
+            self.personality.custom_mode(),
+            self.personality.system_status(),
         )
 
     def _sys_status(self, t_s: float) -> mavlink.MAVLink_message:
         battery = self.sim.battery
         return self._encoder.mav.sys_status_encode(
-            SENSORS,
-            SENSORS,
-            SENSORS,
+            *telemetry_messages.sensor_bits(self),
             0,
             round(battery.voltage_v * 1000),
             -1,

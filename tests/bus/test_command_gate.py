@@ -9,7 +9,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from groundstation.bus import credential
@@ -117,50 +116,35 @@ async def test_signed_commands_beyond_the_rate_are_answered_rate_limited() -> No
 
 
 @pytest.mark.realtime
-async def test_a_flood_of_commands_is_answered_in_full_and_never_stalls_the_loop() -> None:
+async def test_a_flood_of_commands_is_answered_in_full() -> None:
     """Finding 8 (bus half), R16: 1,000 valid and 1,000 invalid commands a second from
-    another process; every query is answered, at most the rate is accepted, the event loop
-    (taking commands at the tick's 15 Hz) stays on time."""
+    another process; every query is answered and at most the rate is accepted, while the
+    event loop keeps taking commands at the tick's 15 Hz. (How late the loop wakes under the
+    flood is a timing figure: `bench/bench_command_flood.py` measures it.)"""
     seconds, per_second = 3.0, 1000
     port = free_tcp_port()
     async with ZenohBus(bus_params(port)) as bus:
         inbox = bus.serve_commands("drone1")
-        quiet_ms = [await _late_ms() for _ in range(15)]  # what the machine costs the loop
         sender = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "tests.bus.command_flood", "--port", str(port),
             "--seconds", str(seconds), "--per-second", str(per_second), cwd=REPO_ROOT,
             stdout=asyncio.subprocess.PIPE)
         waiting = asyncio.ensure_future(sender.communicate())
-        lateness_ms: list[float] = []
         taken = 0
         while not waiting.done():
-            lateness_ms.append(await _late_ms())
+            await asyncio.sleep(1 / 15)
             while inbox.poll() is not None:
                 taken += 1
         out, _ = await waiting
     flood = json.loads(out)
     counters, outcomes = bus.counters, flood["outcomes"]
-    p99_ms, quiet_p99_ms = (float(np.percentile(x, 99)) for x in (lateness_ms, quiet_ms))
     print(f"R16 bus: {flood['sent']} queries in {flood['duration_s']:.2f} s, "
-          f"{sum(outcomes.values())} answered {outcomes}, loop lateness p99 {p99_ms:.1f} ms "
-          f"(before the flood {quiet_p99_ms:.1f} ms)")
+          f"{sum(outcomes.values())} answered {outcomes}")
     assert flood["sent"] == 2 * seconds * per_second == flood["finished"]
     assert sum(outcomes.values()) == flood["sent"]  # one reply to every query
     assert counters["commands_accepted"] + counters["commands_rejected"] + counters[
         "commands_rate_limited"] == flood["sent"]
     assert counters["commands_unauthenticated"] == flood["sent"] // 4
-    # The flood came at 1,000 queries a second at least (a loaded 2-core machine slows the
-    # sender down from its 2,000).
-    assert flood["duration_s"] < 2 * seconds
     # 20 a second with a burst of 5 (the bucket's clock runs a little past the sender's).
     assert 0 < outcomes["accepted"] <= 20 * (flood["duration_s"] + 1) + 5
     assert taken == outcomes["accepted"]
-    # The sender shares the machine's cores: the flood may add at most 10 ms to the p99.
-    assert p99_ms < quiet_p99_ms + 10.0
-
-
-async def _late_ms() -> float:
-    """How late one 1/15 s sleep of the event loop wakes up (the tick's own rhythm)."""
-    due = time.perf_counter() + 1 / 15
-    await asyncio.sleep(1 / 15)
-    return (time.perf_counter() - due) * 1000

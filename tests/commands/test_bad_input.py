@@ -44,6 +44,7 @@ LEGAL: dict[tuple[str, str], set[str]] = {
     ("localize", "--pitch-rad"): {"-1"},
     ("cmd", "coordinates"): {"-1", "1e9"},
     ("watch", "--duration-s"): {"1e9"},
+    ("view", "--duration-s"): {"1e9"},
     ("sim_bridge", "--duration-s"): {"1e9"},
 }
 # What each command needs besides the option under test, so that only that option is bad.
@@ -57,12 +58,15 @@ BASELINES: dict[str, tuple[dict[str, list[str]], list[str]]] = {
     "watch": ({}, ["--connect", "tcp/127.0.0.1:{port}", "--count", "1", "--duration-s", "1"]),
     "cmd": ({"kind": ["goal"], "coordinates": ["1", "1"]},
             ["--connect", "tcp/127.0.0.1:{port}"]),
+    "view": ({}, ["--connect", "tcp/127.0.0.1:{port}", "--port", "0", "--duration-s", "1"]),
     "replay": ({"log": ["{log}"]}, []),
+    "paper": ({}, ["--quick", "--out", "{tmp}/paper"]),
     "sim_bridge": ({}, ["--scenario", str(SCENARIO), "--lockstep", "--duration-s", "0.1",
                         "--no-camera", "--mavlink-port", "0"]),
 }
 # Paths whose folder is made when missing (a missing folder is no mistake there).
-MADE_WHEN_MISSING = {("fly", "--out"), ("cmd", "--key")}
+MADE_WHEN_MISSING = {("fly", "--out"), ("cmd", "--key"), ("view", "--key"),
+                     ("paper", "--out")}
 BAD_CONFIGS = {  # a --config file: its text, and the key the error must name
     "unknown table": ("[bogus]\nx = 1\n", "[bogus]"),
     "loop rate": ("[control]\nloop_rate_hz = 1e9\n", "loop_rate_hz"),
@@ -131,6 +135,10 @@ def _cases() -> Iterator[Case]:
                 yield from (Case(program, name, v) for v in ("127.0.0.1:0", "999.1.1.1:14550"))
             if name == "--link":
                 yield Case(program, name, "")
+            if name == "--foxglove":
+                yield from (Case(program, name, v)
+                            for v in ("foo", "127.0.0.1:99999", "999.1.1.1:8766",
+                                      "0.0.0.0:8766"))
 
 
 CASES = list(_cases())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -76,3 +77,17 @@ def test_unwritable_png_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixtur
     target = tmp_path / "no-such-dir" / "tune.png"
     assert main(["tune", "--png", str(target)]) == 2
     assert "cannot write the figure" in capsys.readouterr().err
+
+
+def test_a_measured_latency_costs_the_phase_it_should(capsys: pytest.CaptureFixture[str]) -> None:
+    """Added dead time leaves |L| and so the crossover alone, and lowers the phase margin by
+    exactly omega_c x latency."""
+    assert main(["tune", "--json"]) == 0
+    before = json.loads(capsys.readouterr().out)
+    assert main(["tune", "--json", "--latency-ms", "34"]) == 0
+    after = json.loads(capsys.readouterr().out)
+    for axis in ("x", "y", "altitude"):
+        crossover = before[axis]["crossover_rad_s"]
+        assert after[axis]["crossover_rad_s"] == pytest.approx(crossover, rel=1e-6)
+        lost_deg = before[axis]["phase_margin_deg"] - after[axis]["phase_margin_deg"]
+        assert lost_deg == pytest.approx(math.degrees(crossover * 0.034), abs=0.05)

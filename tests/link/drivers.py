@@ -282,7 +282,11 @@ class EmulatorDriver:
 @contextlib.asynccontextmanager
 async def emulator_driver(*, connect: bool = True) -> AsyncIterator[EmulatorDriver]:
     scenario = load_scenario(EMULATOR_SCENARIO)
-    async with RealtimeEmulator(scenario, sim_config_from_scenario(scenario)) as emulator:
+    config = sim_config_from_scenario(scenario)
+    # The generic vehicle: its sticks are the link's commands as sent. ArduPilot and PX4 fly
+    # velocity setpoints through their own loops (tests/link/mavlink/test_interface_*.py).
+    config = replace(config, mavlink=replace(config.mavlink, autopilot="generic"))
+    async with RealtimeEmulator(scenario, config) as emulator:
         link = MavlinkUdpLink.from_uri(emulator.uri, EMULATOR_MAVLINK_PARAMS)
         driver = EmulatorDriver(emulator, link)
         if connect:

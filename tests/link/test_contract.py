@@ -14,6 +14,7 @@ import asyncio
 import itertools
 import math
 import time
+import typing
 from collections.abc import AsyncIterator
 
 import cv2
@@ -22,7 +23,7 @@ import pytest
 
 from groundstation.errors import CommandDeniedError, LinkTimeoutError
 from groundstation.types import Command, FlightState, Telemetry
-from tests.link.drivers import ADAPTERS, open_driver, open_scripted
+from tests.link.drivers import ADAPTERS, ScriptedDriver, open_driver, open_scripted
 from tests.link.mjpeg_server import sample_image
 from tests.link.vehicle_report import CONNECT_TIMEOUT_S, LINK_LOSS_S, Report
 
@@ -139,11 +140,18 @@ async def test_an_unanswered_takeoff_times_out_within_its_timeout(adapter: str) 
         assert time.monotonic() - start < 1.5
 
 
+@pytest.mark.realtime  # the emulator takes off first, in real time
 async def test_emergency_is_confirmed(adapter: str) -> None:
     async with open_driver(adapter) as driver:
+        telemetry = driver.link.telemetry()
+        if driver.capabilities.scripted:
+            typing.cast(ScriptedDriver, driver).set_report(REPORT)  # flying, motors on
+        else:  # a physical vehicle gets its motors on by taking off
+            await driver.link.takeoff(timeout=driver.capabilities.flight_change_s)
+        await first(telemetry, lambda t: t.armed)
         await driver.link.emergency(timeout=2.0)
+        sample = await first(telemetry, lambda t: not t.armed)  # the vehicle says so
         if driver.capabilities.reports_emergency:
-            sample = await first(driver.link.telemetry(), lambda t: True)
             assert sample.flight_state is FlightState.EMERGENCY
 
 

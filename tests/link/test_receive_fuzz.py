@@ -1,15 +1,17 @@
-"""R1: the MAVLink receive path under seeded garbage (the full 100,000 are in bench/)."""
+"""R1: the MAVLink receive path under seeded garbage: the plan's 100,000 inputs (marked
+realtime: CI runs them), and a fifth of them in the fast tier. The event-loop lag during the
+burst is a timing figure: bench/bench_link.py measures it against an idle loop."""
 
 from __future__ import annotations
 
 import asyncio
 import math
 import socket
-import statistics
 
 import pytest
 
 from groundstation.link.mavlink.codec import WHITELIST, CodecCounters, MavlinkCodec
+from groundstation.link.mavlink.telemetry import TelemetryAssembler
 from groundstation.types import Telemetry
 from tests.link.fuzz_inputs import fuzz_inputs, valid_frames
 from tests.link.mavlink.peer import MavlinkPeer
@@ -17,8 +19,14 @@ from tests.link.mavlink.test_adapter import listen_link
 from tests.support.ports import free_udp_port
 
 SEED = 20_160_601
-CODEC_INPUTS = 20_000
-UDP_INPUTS = 6_000
+R1_INPUTS = 100_000
+INPUT_COUNTS = [20_000, pytest.param(R1_INPUTS, marks=pytest.mark.realtime)]
+
+
+def _finite(sample: Telemetry) -> bool:
+    return all(math.isfinite(v) for v in (
+        sample.roll_rad, sample.pitch_rad, sample.yaw_rad, sample.altitude_m,
+        sample.vx_body_mps, sample.vy_body_mps, sample.vz_mps))
 
 
 def _delta(before: dict[str, int], after: dict[str, int]) -> dict[str, int]:
@@ -26,10 +34,13 @@ def _delta(before: dict[str, int], after: dict[str, int]) -> dict[str, int]:
             if after[k] != before[k]}
 
 
-def test_every_input_is_counted_once_and_only_whitelisted_finite_frames_pass() -> None:
+@pytest.mark.parametrize("count", INPUT_COUNTS)
+def test_every_input_is_counted_once_and_only_whitelisted_finite_frames_pass(count: int,
+                                                                            ) -> None:
     codec = MavlinkCodec()
+    assembler = TelemetryAssembler()  # what planning and control are given
     kinds: dict[str, int] = {}
-    for item in fuzz_inputs(SEED, CODEC_INPUTS):
+    for i, item in enumerate(fuzz_inputs(SEED, count)):
         kinds[item.kind] = kinds.get(item.kind, 0) + 1
         before = codec.counters.as_dict()
         frames = codec.decode_datagram(item.data)
@@ -42,14 +53,13 @@ def test_every_input_is_counted_once_and_only_whitelisted_finite_frames_pass() -
             assert outcome.get(item.expect) == 1, f"{where}: {outcome}"
         for frame in frames:
             assert frame.msg_type in WHITELIST, where
-            for name in frame.message.get_fieldnames():
-                value = getattr(frame.message, name)
-                if isinstance(value, float):
-                    assert math.isfinite(value), where
+            # Floats the ground station never reads may be NaN ("unknown"); what it reads not.
+            sample = assembler.update(frame.message, i * 1e-3)
+            assert sample is None or _finite(sample), where
     c = codec.counters
     assert c.balanced(), c.as_dict()
-    assert c.rx_datagrams == CODEC_INPUTS
-    assert min(kinds.values()) > CODEC_INPUTS // 10  # every kind well represented
+    assert c.rx_datagrams == count
+    assert min(kinds.values()) > count // 10  # every kind well represented
     for name in ("rx_truncated", "rx_bad_crc", "rx_bad_magic", "rx_unknown_msgid",
                  "rx_not_whitelisted", "accepted", "rx_bad_incompat"):
         assert getattr(c, name) > 0, name
@@ -66,28 +76,21 @@ def test_truncation_at_every_offset_of_every_frame() -> None:
     assert codec.counters.balanced()
 
 
-async def test_the_link_survives_a_burst_and_the_loop_stays_responsive() -> None:
+@pytest.mark.parametrize("count", INPUT_COUNTS)
+async def test_the_link_survives_a_burst_and_still_obeys_its_vehicle(count: int) -> None:
     port = free_udp_port()
-    lags_s: list[float] = []
     telemetry: list[Telemetry] = []
     async with MavlinkPeer(gcs_addr=("127.0.0.1", port)) as peer, listen_link(port) as link:
-        loop = asyncio.get_running_loop()
-
-        async def probe() -> None:
-            while True:
-                start = loop.time()
-                await asyncio.sleep(0.005)
-                lags_s.append(loop.time() - start - 0.005)
 
         async def watch() -> None:
             async for sample in link.telemetry():
                 telemetry.append(sample)
 
-        tasks = [asyncio.ensure_future(probe()), asyncio.ensure_future(watch())]
+        watcher = asyncio.ensure_future(watch())
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as attacker:
             sent = 0
             start_rx = link.counters["rx_datagrams"]
-            for item in fuzz_inputs(SEED + 1, UDP_INPUTS):
+            for item in fuzz_inputs(SEED + 1, count):
                 attacker.sendto(item.data, ("127.0.0.1", port))
                 sent += 1
                 if sent % 50 == 0:  # pace the burst: let the link read what was sent
@@ -95,9 +98,8 @@ async def test_the_link_survives_a_burst_and_the_loop_stays_responsive() -> None
                         while link.counters["rx_datagrams"] - start_rx < sent:
                             await asyncio.sleep(0)
             await asyncio.sleep(0.3)
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        watcher.cancel()
+        await asyncio.gather(watcher, return_exceptions=True)
         counters = link.counters
         assert counters["rx_datagrams"] - start_rx >= sent  # nothing lost on loopback
         codec_counters = CodecCounters(**{k: counters[k] for k in CodecCounters().as_dict()})
@@ -105,15 +107,7 @@ async def test_the_link_survives_a_burst_and_the_loop_stays_responsive() -> None
         assert link.connected  # no task died: still talking
         await link.arm(timeout=2.0)
         assert peer.state.armed
-    assert telemetry and all(
-        all(math.isfinite(v) for v in (t.roll_rad, t.pitch_rad, t.yaw_rad, t.altitude_m,
-                                       t.vx_body_mps, t.vy_body_mps, t.vz_mps))
-        for t in telemetry)
-    lags_ms = sorted(1000 * lag for lag in lags_s)
-    p99_ms = lags_ms[int(0.99 * (len(lags_ms) - 1))]
-    print(f"loop lag during the burst: median {statistics.median(lags_ms):.2f} ms, "
-          f"p99 {p99_ms:.2f} ms, max {lags_ms[-1]:.2f} ms over {len(lags_ms)} probes")
-    assert p99_ms < 50.0, "generous: the bench measures the real figure"
+    assert telemetry and all(_finite(t) for t in telemetry)
 
 
 @pytest.mark.parametrize("flag", [0x02, 0x80])

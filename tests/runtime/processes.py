@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import os
 import queue
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
+
+from tests.support.paths import REPO_ROOT
+from tests.support.ports import free_tcp_port, free_udp_port
 
 
 class Process:
@@ -57,3 +62,39 @@ class Process:
             for stream in (self.proc.stdout, self.proc.stderr):
                 if stream is not None:
                     stream.close()
+
+
+def start_emulator(scenario: Path, seed: int) -> tuple[Process, int]:
+    """`python -m sim_bridge` on free ports, running in real time; and the UDP port of the
+    ground station it sends to (`start_fly` listens there)."""
+    vehicle, gcs, camera = free_udp_port(), free_udp_port(), free_tcp_port()
+    sim = Process([sys.executable, "-m", "sim_bridge", "--scenario", str(scenario), "--seed",
+                   str(seed), "--mavlink-port", str(vehicle), "--camera-port", str(camera),
+                   "--mavlink-gcs", f"127.0.0.1:{gcs}"], REPO_ROOT)
+    sim.wait_for_line("sim_bridge: clock: real time", 20.0)
+    return sim, gcs
+
+
+def start_fly(gcs_port: int, scenario: Path, out: Path, *options: str,
+              zenoh_listen: str | None = None) -> Process:
+    """`groundstation fly` over MAVLink to the emulator of `start_emulator`, with more
+    `options`; its zenoh bus only when given an endpoint (two ground stations in a row, or
+    beside other tests, need no free 7447)."""
+    bus = ["--no-zenoh"] if zenoh_listen is None else ["--zenoh-listen", zenoh_listen]
+    return Process([sys.executable, "-m", "groundstation.cli", "fly", "--link",
+                    f"mavlink+udp://127.0.0.1:{gcs_port}", "--scenario", str(scenario),
+                    "--out", str(out), *bus, *options], REPO_ROOT)
+
+
+def end_all(*processes: Process | None) -> None:
+    """Kill whatever still runs (a failed test) and read every process out."""
+    for process in processes:
+        if process is not None:
+            if process.proc.poll() is None:
+                process.proc.kill()
+            process.finish(5.0)
+
+
+def final_score(sim: Process) -> dict[str, Any]:
+    """The emulator's score, the JSON object it prints last."""
+    return dict(json.loads(sim.stdout[-1]))

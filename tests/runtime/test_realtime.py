@@ -1,7 +1,8 @@
 """Real time, real sockets: the default room flown by `groundstation fly`.
 
 1. In process (no `--link`): the emulator's MAVLink endpoint and camera server on free
-   ports, the ground station's MAVLink adapter over real UDP; pymavlink reads the .tlog.
+   ports, as ArduPilot (the default) and as PX4, the ground station's MAVLink adapter over
+   real UDP flying each with velocity setpoints; pymavlink reads the .tlog.
 2. Three processes: `python -m sim_bridge`, `groundstation fly --link mavlink+udp://...`,
    and a zenoh observer that counts the state messages and sends a new goal on arrival.
 """
@@ -31,12 +32,17 @@ PYTHON = sys.executable
 GOAL = (2.0, 2.5)
 
 
-def test_fly_in_process_in_real_time_over_udp(tmp_path: Path,
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_fly_in_process_in_real_time_over_udp(tmp_path: Path, autopilot: str,
                                              capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "rt"
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    scenario = tmp_path / "room.toml"
+    scenario.write_text((CONFIGS / "fig14_room.toml").read_text()
+                        + f'\n[sim.mavlink]\nautopilot = "{autopilot}"\n')
     began = time.monotonic()
-    assert main(["fly", "--json", "--out", str(out), "--zenoh-listen", zenoh]) == 0
+    assert main(["fly", "--json", "--out", str(out), "--zenoh-listen", zenoh,
+                 "--scenario", str(scenario)]) == 0
     assert time.monotonic() - began > 20.0  # real time: the flight takes its time
     summary = json.loads(capsys.readouterr().out)
     assert summary["reached"] and summary["collisions"] == 0 and summary["replans"] >= 1
@@ -44,7 +50,8 @@ def test_fly_in_process_in_real_time_over_udp(tmp_path: Path,
     assert summary["latency_ms_p99"] is not None and summary["latency_ms_p99"] < 200.0
     header = next(read_flight_log(out / "flight.jsonl"))
     assert header["mode"] == "realtime" and header["localization"] == "thread"
-    # pymavlink reads the .tlog: both sides of the link, the take-off and the landing.
+    # pymavlink reads the .tlog: both sides of the link, the mode changes, the take-off; the
+    # setpoints and the tile fixes sent as external vision.
     tlog = mavutil.mavlink_connection(str(out / "flight.tlog"))
     seen: Counter[tuple[int, str]] = Counter()
     acks = set()
@@ -56,9 +63,10 @@ def test_fly_in_process_in_real_time_over_udp(tmp_path: Path,
     finally:
         tlog.close()
     assert seen[(255, "HEARTBEAT")] >= 20 and seen[(1, "HEARTBEAT")] >= 20
-    assert seen[(255, "MANUAL_CONTROL")] >= 15 * 15
+    assert seen[(255, "SET_POSITION_TARGET_LOCAL_NED")] >= 15 * 15
+    assert seen[(255, "VISION_POSITION_ESTIMATE")] >= 10 * 15 and seen[(255, "MANUAL_CONTROL")] == 0
     assert seen[(1, "ATTITUDE")] >= 25 * 20 and seen[(1, "OBSTACLE_DISTANCE")] >= 100
-    assert {mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, mavutil.mavlink.MAV_CMD_NAV_LAND} <= acks
+    assert {mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, mavutil.mavlink.MAV_CMD_DO_SET_MODE} <= acks
 
 
 def test_sim_bridge_fly_and_a_zenoh_observer_in_three_processes(tmp_path: Path) -> None:

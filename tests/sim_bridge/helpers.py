@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.scenario import load_scenario
@@ -54,14 +55,18 @@ class InProcessGcs:
 
     ADDRESS = ("127.0.0.1", 14550)
 
-    def __init__(self, sim: SimDrone, video: VideoStream | None = None) -> None:
+    def __init__(self, sim: SimDrone, video: VideoStream | None = None,
+                 autopilot: str | None = "generic") -> None:
+        """`autopilot`: the vehicle's personality (None: the scenario's); the emulator's own
+        tests fly `generic`."""
         self.sim = sim
         self.runner = Runner(sim)
         self.clock = LockstepClock()
         self.runner.use_lockstep(self.clock)
         self.received: list[tuple[float, Any]] = []
         self.vehicle = MavlinkVehicle(
-            sim, send=self._capture, now=self.runner.sync, gcs=self.ADDRESS, video=video
+            sim, send=self._capture, now=self.runner.sync, gcs=self.ADDRESS, video=video,
+            autopilot=autopilot,
         )
         self.runner.add(self.vehicle)
         self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -99,6 +104,83 @@ class InProcessGcs:
 
     def of_type(self, kind: str, since_s: float = -1.0) -> list[tuple[float, Any]]:
         return [(t, m) for t, m in self.received if m.get_type() == kind and t >= since_s]
+
+
+VELOCITY_ONLY = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+
+
+class AutopilotGcs(InProcessGcs):
+    """An in-memory ground station for the ArduPilot / PX4 personalities: it also sends what
+    the ground station's localization would, VISION_POSITION_ESTIMATE of the true pose in
+    local NED (north = x, east = -y, down = -z) stamped with its capture time."""
+
+    def __init__(self, sim: SimDrone, autopilot: str) -> None:
+        super().__init__(sim, autopilot=autopilot)
+
+    def fix(self) -> None:
+        p = self.sim.pose
+        self.send(self.mav.vision_position_estimate_encode(
+            round(self.sim.time_s * 1e6), p.x_m, -p.y_m, -p.z_m, 0.0, 0.0, -p.yaw_rad))
+
+    def velocity(self, vn: float, ve: float, vd: float = 0.0,
+                 frame: int = mavlink.MAV_FRAME_LOCAL_NED) -> Any:
+        return self.mav.set_position_target_local_ned_encode(
+            0, 1, 1, frame, VELOCITY_ONLY, 0, 0, 0, vn, ve, vd, 0, 0, 0, 0, 0)
+
+    def fly(self, seconds: float, *, setpoint: Any = None, fixes: bool = True,
+            heartbeats: bool = True, period_s: float = 0.05,
+            sticks: tuple[int, int, int, int] | None = None,
+            record: list[tuple[float, Any]] | None = None) -> None:
+        """Run `seconds` in `period_s` ticks; each tick a GCS heartbeat and a fix (unless told
+        not to), the setpoint and sticks if given; `record` gets (time, true state)."""
+        for _ in range(round(seconds / period_s)):
+            if heartbeats:
+                self.heartbeat()
+            if fixes:
+                self.fix()
+            if setpoint is not None:
+                self.send(setpoint)
+            if sticks is not None:
+                self.stick(*sticks)
+            self.advance(period_s)
+            if record is not None:
+                record.append((self.sim.time_s, self.sim.state))
+
+    def mode(self, custom_mode: int, sub_mode: int = 0) -> int:
+        """MAV_CMD_DO_SET_MODE as MAVSDK sends it (ArduPilot: mode; PX4: main, sub)."""
+        return self.command(mavlink.MAV_CMD_DO_SET_MODE,
+                            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode, sub_mode)
+
+    def texts(self) -> list[str]:
+        return [m.text for _, m in self.of_type("STATUSTEXT")]
+
+    def mode_string(self) -> str:
+        """The mode as pymavlink names it from the latest HEARTBEAT (sent on request)."""
+        self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+        return str(mavutil.mode_string_v10(self.of_type("HEARTBEAT")[-1][1]))
+
+    def takeoff_ardupilot(self, height_m: float = 1.0) -> None:
+        """Origin, fixes, GUIDED, arm, take off, climb (lockstep)."""
+        self.send(self.mav.set_gps_global_origin_encode(1, 0, 0, 0))
+        self.fly(0.5)
+        assert self.mode(4) == mavlink.MAV_RESULT_ACCEPTED, self.texts()
+        assert self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0, self.texts()
+        assert self.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, height_m) == 0
+        self.fly(6.0)
+        assert self.sim.phase is VehiclePhase.FLYING
+
+    def takeoff_px4(self, height_m: float = 1.0) -> None:
+        """Fixes, arm, take off (AUTO.TAKEOFF), climb into Hold (lockstep)."""
+        self.fly(0.5)
+        assert self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0, self.texts()
+        assert self.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, height_m) == 0
+        self.fly(6.0)
+        assert self.sim.phase is VehiclePhase.FLYING
 
 
 class UdpGcs:

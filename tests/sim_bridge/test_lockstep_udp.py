@@ -43,7 +43,8 @@ async def _session(path: Path) -> list[tuple[float, ...]]:
     loop = asyncio.get_running_loop()
     transport, client = await loop.create_datagram_endpoint(_Client, local_addr=("127.0.0.1", 0))
     endpoint = await open_mavlink(
-        sim, bind=("127.0.0.1", 0), gcs=transport.get_extra_info("sockname"), now=runner.sync
+        sim, bind=("127.0.0.1", 0), gcs=transport.get_extra_info("sockname"), now=runner.sync,
+        autopilot="generic",
     )
     runner.add(endpoint)
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)

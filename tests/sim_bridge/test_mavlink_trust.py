@@ -47,7 +47,7 @@ class _Lockstep:
             lambda: self.client, local_addr=("127.0.0.1", 0))
         self.endpoint = await open_mavlink(
             self.sim, bind=("127.0.0.1", 0), gcs=self.transport.get_extra_info("sockname"),
-            now=self.runner.sync, **options)
+            now=self.runner.sync, autopilot="generic", **options)
         self.runner.add(self.endpoint)
         return self.endpoint
 

@@ -121,7 +121,7 @@ def test_commands_for_another_system_are_not_executed(write_scenario: ScenarioWr
     assert not gcs.sim.armed and gcs.of_type("COMMAND_ACK") == []
     assert gcs.vehicle.rx_wrong_target == 2
     assert gcs.vehicle.counters.rx_out_of_range == 1
-    gcs.send(gcs.mav.param_request_list_encode(1, 1))
+    gcs.send(gcs.mav.mission_request_list_encode(1, 1))  # no missions: not read
     assert gcs.vehicle.counters.rx_not_whitelisted == 1
 
 

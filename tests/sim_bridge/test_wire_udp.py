@@ -35,8 +35,10 @@ def gcs() -> Iterator[UdpGcs]:
 
 
 def start_emulator(scenario: Path, *args: str) -> subprocess.Popen[str]:
+    """The emulator flying the generic personality (an `--autopilot` in `args` overrides it)."""
     return subprocess.Popen(
-        [sys.executable, "-m", "sim_bridge", "--scenario", str(scenario), *args],
+        [sys.executable, "-m", "sim_bridge", "--scenario", str(scenario), "--autopilot", "generic",
+         *args],
         cwd=REPO_ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -21,7 +21,12 @@ does, with the defaults of `MavlinkParams` (`mavlink.params`, which also parses 
   the MAV_RESULT (and the vehicle's last STATUSTEXT);
 - SET_MESSAGE_INTERVAL for the telemetry it reads, MAV_CMD_REQUEST_MESSAGE for the camera's
   VIDEO_STREAM_INFORMATION, whose URI feeds the MJPEG reader;
-- MANUAL_CONTROL for motion commands, OBSTACLE_DISTANCE to range sweeps;
+- the control interface from the vehicle's HEARTBEAT and AUTOPILOT_VERSION (`mavlink.modes`):
+  velocity setpoints in GUIDED (ArduPilot) / OFFBOARD (PX4), or MANUAL_CONTROL with the
+  autopilot's own z convention; the mode switched to before take-off and checked in every
+  HEARTBEAT, a mode change it did not ask for being a hand-over (no more commands);
+- the tile fixes to the vehicle as VISION_POSITION_ESTIMATE (`send_position`);
+- OBSTACLE_DISTANCE to range sweeps;
 - a .tlog of every valid frame, both directions, when given a path.
 """
 
@@ -33,14 +38,21 @@ import logging
 import math
 import time
 from collections import deque
-from collections.abc import AsyncIterator, Mapping
+from collections.abc import AsyncIterator, Awaitable, Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Self
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.errors import CommandDeniedError, InputError, LinkError, LinkTimeoutError
+from groundstation.control.plant import PlantParams
+from groundstation.errors import (
+    CommandDeniedError,
+    ConfigError,
+    InputError,
+    LinkError,
+    LinkTimeoutError,
+)
 from groundstation.link.counters import LinkCounters, overwritten_counters
 from groundstation.link.datagram import local_host_for, open_udp, resolve_ipv4
 from groundstation.link.mavlink.codec import (
@@ -50,7 +62,24 @@ from groundstation.link.mavlink.codec import (
     is_vehicle_heartbeat,
     result_name,
 )
+from groundstation.link.mavlink.modes import (
+    GENERIC,
+    AutopilotProfile,
+    Interface,
+    Mode,
+    ModeWatch,
+    choose_interface,
+    mode_name,
+    offers_setpoints,
+    profile_for,
+)
 from groundstation.link.mavlink.params import SCHEME, MavlinkEndpoint, MavlinkParams, parse_uri
+from groundstation.link.mavlink.setpoints import (
+    ModelShaper,
+    VelocitySetpoint,
+    velocity_setpoint,
+    vision_pose,
+)
 from groundstation.link.mavlink.signing import first_timestamp, load_key, save_timestamp
 from groundstation.link.mavlink.telemetry import TelemetryAssembler, range_reading
 from groundstation.link.mjpeg import JpegPart, MjpegReader
@@ -58,9 +87,15 @@ from groundstation.link.stamp_clock import StampClock
 from groundstation.link.streams import MailboxStreams
 from groundstation.link.tasks import LinkTasks
 from groundstation.link.tlog import TlogWriter
-from groundstation.link.waiting import EventLoopClock, connect_or_close, wait_for_flight_state
+from groundstation.link.waiting import (
+    EventLoopClock,
+    connect_or_close,
+    wait_for_flight_state,
+    within,
+)
 from groundstation.mailbox import Mailbox
-from groundstation.types import CameraFrame, Command, FlightState
+from groundstation.ports import Clock
+from groundstation.types import HOVER, CameraFrame, Command, FlightState
 
 log = logging.getLogger(__name__)
 
@@ -83,6 +118,12 @@ class MavlinkLinkCounters(LinkCounters):
     video_uri_ignored: int = 0  # advertised camera URIs not used (unusable, or a change)
     rx_other_address: int = 0  # frames claiming the vehicle's system id from another address
     vehicle_moved: int = 0  # re-connections to the vehicle at a new address after link loss
+    commands_withheld: int = 0  # motion commands not sent: not (or no longer) in control
+    mode_changes: int = 0  # flight modes seen in the vehicle's heartbeat, after the first
+    handovers: int = 0  # mode changes the ground station did not ask for
+    vision_sent: int = 0  # VISION_POSITION_ESTIMATE
+    vision_no_clock: int = 0  # fixes not sent: the vehicle's clock is not known yet
+    preflight_retries: int = 0  # take-off mode or arming refused, tried again
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,10 +136,17 @@ class MavlinkUdpLink(MailboxStreams):
     """`DroneLink` over MAVLink/UDP. Use `async with MavlinkUdpLink.from_uri(uri) as link:`."""
 
     def __init__(self, endpoint: MavlinkEndpoint, params: MavlinkParams | None = None, *,
-                 tlog_path: str | Path | None = None) -> None:
+                 plant: PlantParams | None = None, tlog_path: str | Path | None = None,
+                 clock: Clock | None = None) -> None:
+        """`plant`: eq. (1), whose gains turn commands into velocity setpoints
+        (`mavlink.setpoints`); the flight's own plant section, so the loops see one plant.
+        `clock`: the flight's (a lockstep one included) for every period, deadline and
+        receive stamp; the network's own waits (an ACK, a connect) stay on the event loop."""
         super().__init__()
         self.endpoint = endpoint
         self.params = params or MavlinkParams()
+        self._plant = plant or PlantParams()
+        self._shaper = ModelShaper(self._plant)
         self._tlog_path = tlog_path
         p = self.params
         self._signing_key = load_key(p.signing_key) if p.signing_key else None
@@ -109,7 +157,7 @@ class MavlinkUdpLink(MailboxStreams):
                                if self._signing_key is not None else 0))
         self._assembler = TelemetryAssembler(flying_altitude_m=p.flying_altitude_m)
         self._counters = MavlinkLinkCounters()
-        self._clock = EventLoopClock()
+        self._clock: Clock = clock or EventLoopClock()
         self._parts: Mailbox[JpegPart] = Mailbox.latest_value("frames")
         self._camera: MjpegReader | None = None
         self._stamps = StampClock(max_age_s=p.mjpeg.max_timestamp_age_s)
@@ -127,12 +175,23 @@ class MavlinkUdpLink(MailboxStreams):
         self._acks: dict[int, asyncio.Queue[Any]] = {}
         self._command_locks: dict[int, asyncio.Lock] = {}
         self._statustext: deque[tuple[float, str]] = deque(maxlen=8)
+        self._modes = ModeWatch(GENERIC)
+        self._interface: Interface = "manual"
+        self._in_control = False  # motion commands go out (modes known and entered)
+        self._busy = False  # a take-off or landing of the link's own is under way
+        self._streaming_zero = False  # zero setpoints from the link itself (PX4 OFFBOARD)
+        self._version: Any = None
+        self._version_seen = asyncio.Event()
+        self._heartbeat_seen = asyncio.Event()  # replaced after each vehicle heartbeat
+        self._opened_s = 0.0
+        self._mode_name = "unknown"
 
     @classmethod
     def from_uri(cls, uri: str, params: MavlinkParams | None = None, *,
-                 tlog_path: str | Path | None = None) -> MavlinkUdpLink:
+                 plant: PlantParams | None = None, tlog_path: str | Path | None = None,
+                 clock: Clock | None = None) -> MavlinkUdpLink:
         endpoint, merged = parse_uri(uri, params)
-        return cls(endpoint, merged, tlog_path=tlog_path)
+        return cls(endpoint, merged, plant=plant, tlog_path=tlog_path, clock=clock)
 
     # ---- the DroneLink port -------------------------------------------------------------
 
@@ -140,6 +199,11 @@ class MavlinkUdpLink(MailboxStreams):
         await self._open()
         await connect_or_close(self._vehicle_seen, self.params.connect_timeout_s,
                                close=self._close, silence_report=self._silence_report)
+        try:
+            await self._choose_interface()
+        except BaseException:
+            await self._close()
+            raise
         self._tasks.spawn(self._configure_vehicle(), "configure")
         self._tasks.spawn(self._run_camera(), "camera")
         return self
@@ -153,26 +217,106 @@ class MavlinkUdpLink(MailboxStreams):
 
 
     def send_command(self, cmd: Command) -> None:
-        if self._vehicle is None:
+        """One motion command on the chosen interface; withheld (counted) before the
+        vehicle is in the ground station's mode and after a hand-over."""
+        vehicle = self._vehicle
+        if vehicle is None:
             self._counters.tx_no_peer += 1
             return
-        self._send(self._codec.manual_control(cmd, self._vehicle.sysid, z_mode=self.params.z_mode))
+        if self._modes.handed_over or (self._modes.profile.has_modes and not self._in_control):
+            self._counters.commands_withheld += 1
+            return
+        if self._interface == "setpoint":
+            safe = self._codec.limit(cmd)
+            self._send_setpoint(self._shaper.step(safe, self._clock.now_s())
+                                if self.params.setpoint_shaping == "model"
+                                else velocity_setpoint(safe, self._plant), vehicle)
+        else:
+            self._send(self._codec.manual_control(cmd, vehicle.sysid,
+                                                  z_mode=self._modes.profile.z_mode))
         self._counters.commands_sent += 1
 
+    def send_position(self, time_s: float, x_m: float, y_m: float, altitude_m: float,
+                      yaw_rad: float, quality: float) -> None:
+        """A room-frame position (a tile fix) to the vehicle's estimator as
+        VISION_POSITION_ESTIMATE, stamped `usec` on the vehicle's boot clock (`VisionSink`)."""
+        vehicle_s = self._stamps.to_vehicle(time_s)
+        if self._vehicle is None or vehicle_s is None:
+            self._counters.vision_no_clock += 1
+            return
+        position, attitude, variances = vision_pose(x_m, y_m, altitude_m, yaw_rad, quality,
+                                                    self._assembler.tilt_rad, self.params.vision)
+        self._send(self._codec.vision_position_estimate(round(vehicle_s * 1e6), position,
+                                                        attitude, variances))
+        self._counters.vision_sent += 1
+
+    @property
+    def interface(self) -> Interface:
+        """The control interface chosen at connect (`mavlink.modes`)."""
+        return self._interface
+
+    @property
+    def autopilot(self) -> AutopilotProfile:
+        return self._modes.profile
+
+    @property
+    def handed_over(self) -> bool:
+        """The vehicle left the ground station's mode unasked: no more motion commands."""
+        return self._modes.handed_over
+
     async def takeoff(self, *, timeout: float) -> None:
+        """Into the take-off mode (ArduPilot: GUIDED), arm, NAV_TAKEOFF, wait for FLYING,
+        then into the mode of the interface (PX4: OFFBOARD, with setpoints streaming
+        first); commands go out from then on."""
         deadline = self._deadline(timeout)
+        self._refuse_after_handover("take-off")
+        self._busy = True
+        try:
+            await self._take_off(deadline)
+        finally:
+            self._busy = self._streaming_zero = False
+        self._shaper.reset()  # from rest: the autopilot holds after its take-off
+        self._in_control = self._modes.profile.has_modes and not self._modes.handed_over
+
+    async def _take_off(self, deadline: float) -> None:
+        profile = self._modes.profile
+        self._send_origin()
+        takeoff_mode = profile.takeoff_mode
+        if takeoff_mode is not None:
+            await self._until_ready(lambda: self._set_mode(takeoff_mode, deadline), deadline)
         if not self._assembler.armed:
-            await self._arm_disarm(1.0, 0.0, deadline)
+            await self._until_ready(lambda: self._arm_disarm(1.0, 0.0, deadline), deadline)
+        streams = profile.stream_before_mode and self._interface == "setpoint"
+        self._streaming_zero = streams
         await self._command(mavlink.MAV_CMD_NAV_TAKEOFF,
                             (0, 0, 0, self._yaw_deg(), 0, 0, self.params.takeoff_altitude_m),
                             deadline=deadline)
         await wait_for_flight_state(self._telemetry, FlightState.FLYING, action="take-off",
                                     clock=self._clock, deadline_s=deadline)
+        mode = profile.mode_for(self._interface)
+        if mode is not None and mode != profile.takeoff_mode:
+            if streams:  # the stream began with the take-off: make sure it is long enough
+                await self._clock.sleep_until(self._clock.now_s() + self.params.offboard_lead_s)
+            await self._set_mode(mode, deadline)
 
     async def land(self, *, timeout: float) -> None:
+        """The autopilot's LAND mode (NAV_LAND without modes); wait for LANDED."""
         deadline = self._deadline(timeout)
-        await self._command(mavlink.MAV_CMD_NAV_LAND, (0, 0, 0, self._yaw_deg(), 0, 0, 0),
-                            deadline=deadline)
+        self._refuse_after_handover("landing")
+        land_mode = self._modes.profile.land_mode
+        was_in_control, self._in_control = self._in_control, False
+        self._busy = True
+        try:
+            if land_mode is None:
+                await self._command(mavlink.MAV_CMD_NAV_LAND, (0, 0, 0, self._yaw_deg(), 0, 0, 0),
+                                    deadline=deadline)
+            else:
+                await self._set_mode(land_mode, deadline)
+        except LinkError:
+            self._in_control = was_in_control and not self._modes.handed_over
+            raise
+        finally:
+            self._busy = False
         await wait_for_flight_state(self._telemetry, FlightState.LANDED, action="landing",
                                     clock=self._clock, deadline_s=deadline)
 
@@ -225,15 +369,18 @@ class MavlinkUdpLink(MailboxStreams):
             raise LinkError(f"{command_name(command)}: no vehicle connected")
         name = command_name(command)
         lock = self._command_locks.setdefault(command, asyncio.Lock())
+
+        async def exchange() -> Any:
+            async with lock:  # one of each command in flight: ACKs carry only the id
+                acks: asyncio.Queue[Any] = asyncio.Queue()
+                self._acks[command] = acks
+                try:
+                    return await self._send_until_answered(command, params, vehicle, acks)
+                finally:
+                    del self._acks[command]
+
         try:
-            async with asyncio.timeout_at(deadline):
-                async with lock:  # one of each command in flight: ACKs carry only the id
-                    acks: asyncio.Queue[Any] = asyncio.Queue()
-                    self._acks[command] = acks
-                    try:
-                        ack = await self._send_until_answered(command, params, vehicle, acks)
-                    finally:
-                        del self._acks[command]
+            ack = await within(self._clock, deadline, exchange())
         except TimeoutError:
             raise LinkTimeoutError(f"{name}: no final COMMAND_ACK in time") from None
         if ack is None:
@@ -268,6 +415,159 @@ class MavlinkUdpLink(MailboxStreams):
             return ack
         return None
 
+    # ---- modes and the control interface -------------------------------------------------
+
+    async def _choose_interface(self) -> None:
+        """Pick the interface (module note); a setting the vehicle contradicts is a
+        `ConfigError` at connect."""
+        p, profile = self.params, self._modes.profile
+        if p.z_mode != "auto" and p.z_mode != profile.z_mode:
+            raise ConfigError(f"z_mode={p.z_mode}: the {profile.name} autopilot reads "
+                              f"MANUAL_CONTROL z as {profile.z_mode} (leave z_mode unset)")
+        offered = None
+        if profile.has_modes:
+            await self._request_version()
+            offered = None if self._version is None else offers_setpoints(self._version)
+        try:
+            self._interface = choose_interface(profile, p.interface, offered)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        log.info("MAVLink vehicle: %s autopilot, %s interface", profile.name, self._interface)
+        self._send_origin()
+        if profile.stream_before_mode and self._interface == "setpoint":
+            self._tasks.spawn(self._zero_setpoints(), "zero-setpoints")
+
+    def _send_origin(self) -> None:
+        """SET_GPS_GLOBAL_ORIGIN for an autopilot whose EKF needs one (idempotent: the same
+        origin each time, at connect and before each take-off)."""
+        p, vehicle = self.params, self._vehicle
+        if vehicle is None or not self._modes.profile.needs_origin:
+            return
+        self._send(self._codec.gps_global_origin(
+            vehicle.sysid, round(p.origin_latitude_deg * 1e7), round(p.origin_longitude_deg * 1e7),
+            round(p.origin_altitude_m * 1000)))
+
+    async def _request_version(self) -> None:
+        """AUTOPILOT_VERSION, asked with MAV_CMD_REQUEST_MESSAGE; None after
+        `version_timeout_s` (the autopilot family then decides)."""
+        timeout_s = self.params.version_timeout_s
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(timeout_s):
+                try:
+                    await self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE,
+                                            (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                                             0, 0, 0, 0, 0, 0), timeout=timeout_s)
+                except LinkError as exc:
+                    log.info("AUTOPILOT_VERSION not given: %s", exc)
+                await self._version_seen.wait()
+        if self._version is None:
+            log.warning("no AUTOPILOT_VERSION within %g s: the %s defaults apply", timeout_s,
+                        self._modes.profile.name)
+
+    async def _set_mode(self, mode: Mode, deadline: float) -> None:
+        """MAV_CMD_DO_SET_MODE, then the mode in a HEARTBEAT within `mode_confirm_s`."""
+        before = self._modes.switching(mode)
+        try:
+            await self._command(mavlink.MAV_CMD_DO_SET_MODE, mode.set_mode_params,
+                                deadline=deadline)
+            confirm_by = min(deadline, self._clock.now_s() + self.params.mode_confirm_s)
+            try:
+                await within(self._clock, confirm_by, self._shown(mode))
+            except TimeoutError:
+                raise LinkTimeoutError(
+                    f"mode {mode.name} accepted, but the heartbeat did not show it within "
+                    f"{self.params.mode_confirm_s:g} s" + self._recent_statustext()) from None
+        except BaseException:
+            self._modes.restore(before)
+            raise
+        self._modes.settled(mode)
+
+    async def _shown(self, mode: Mode) -> None:
+        while not self._modes.shows(mode):
+            self._refuse_after_handover(f"mode {mode.name}")
+            await self._heartbeat_seen.wait()
+
+    async def _until_ready(self, attempt: Callable[[], Awaitable[None]], deadline: float,
+                           ) -> None:
+        """Before take-off, a refusal may only mean that the vehicle's estimate has not
+        converged on the vision fixes yet ("no position"): try again every
+        `preflight_retry_s` until the deadline, then raise the last refusal."""
+        while True:
+            try:
+                await attempt()
+                return
+            except CommandDeniedError:
+                retry_s = self._clock.now_s() + self.params.preflight_retry_s
+                if retry_s >= deadline or self._modes.handed_over:
+                    raise
+                self._counters.preflight_retries += 1
+                await self._clock.sleep_until(retry_s)
+
+    def _refuse_after_handover(self, action: str) -> None:
+        if self._modes.handed_over:
+            raise CommandDeniedError(f"{action}: the vehicle was taken over (mode "
+                                     f"{self._mode_name}); start a new flight to fly it again")
+
+    def _on_mode(self, heartbeat: Any) -> None:
+        """Each vehicle heartbeat: its mode, and the hand-over rule (`ModeWatch`)."""
+        previous = self._modes.current
+        taken_over = self._modes.observe(int(heartbeat.custom_mode), self._assembler.armed)
+        self._mode_name = mode_name(heartbeat)
+        if previous is not None and self._modes.current != previous:
+            self._counters.mode_changes += 1
+            if self._modes.profile.has_modes:  # a generic vehicle's custom_mode is its own
+                log.info("vehicle mode: %s", self._mode_name)
+        if not taken_over and self._found_in_mode():
+            mode = self._modes.profile.mode_for(self._interface)
+            assert mode is not None
+            self._modes.settled(mode)
+            self._shaper.reset()
+            self._in_control = True
+            log.warning("the vehicle flies in %s already (put there by its operator): the "
+                        "ground station flies it", self._mode_name)
+        if taken_over:
+            self._in_control = False
+            self._assembler.handed_over = True
+            self._counters.handovers += 1
+            log.warning("the vehicle changed to mode %s unasked: handed over, no more "
+                        "commands from the ground station", self._mode_name)
+        seen, self._heartbeat_seen = self._heartbeat_seen, asyncio.Event()
+        seen.set()
+
+    def _found_in_mode(self) -> bool:
+        """A vehicle found flying in the interface's mode before this link took it off (a
+        new flight after a hand-over, its operator having switched it back): flown from
+        there. Never during the link's own take-off or landing, never after a hand-over."""
+        mode = self._modes.profile.mode_for(self._interface)
+        return (mode is not None and self._interface == "setpoint" and not self._in_control
+                and not self._busy and not self._modes.handed_over and self._assembler.armed
+                and self._assembler.landed_state is FlightState.FLYING and self._modes.shows(mode))
+
+    async def _zero_setpoints(self) -> None:
+        """Zero-velocity setpoints while `_streaming_zero` (PX4 enters OFFBOARD only with
+        setpoints already streaming)."""
+        period_s = 1.0 / self.params.setpoint_stream_hz
+        next_s = self._clock.now_s()
+        while True:
+            vehicle = self._vehicle
+            if self._streaming_zero and vehicle is not None and not self._modes.handed_over:
+                self._send_setpoint(velocity_setpoint(HOVER, self._plant), vehicle)
+            next_s += period_s
+            await self._clock.sleep_until(next_s)
+
+    def _send_setpoint(self, setpoint: VelocitySetpoint, vehicle: _Vehicle) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED, in the body frame or turned into local NED."""
+        yaw = self._assembler.yaw_ned_rad
+        if self.params.setpoint_frame == "local" and yaw is not None:
+            frame, velocity = mavlink.MAV_FRAME_LOCAL_NED, setpoint.in_local_ned(yaw)
+        else:
+            frame = self._modes.profile.body_frame
+            velocity = (setpoint.forward_mps, setpoint.right_mps, setpoint.down_mps)
+        boot_ms = round((self._clock.now_s() - self._opened_s) * 1000) & 0xFFFFFFFF
+        self._send(self._codec.velocity_setpoint(
+            vehicle.sysid, vehicle.compid, frame=frame, velocity_mps=velocity,
+            yaw_rate_cw_rad_s=setpoint.yaw_rate_cw_rad_s, time_boot_ms=boot_ms))
+
     def _yaw_deg(self) -> float:
         yaw = self._assembler.yaw_ned_rad
         return 0.0 if yaw is None else math.degrees(yaw)
@@ -280,20 +580,18 @@ class MavlinkUdpLink(MailboxStreams):
     # ---- background work ----------------------------------------------------------------
 
     async def _heartbeats(self) -> None:
-        loop = asyncio.get_running_loop()
-        next_s = loop.time()
+        next_s = self._clock.now_s()
         while True:
             self._send(self._codec.heartbeat())
             self._counters.heartbeats_sent += 1
             next_s += self.params.heartbeat_period_s
-            await asyncio.sleep(max(0.0, next_s - loop.time()))
+            await self._clock.sleep_until(next_s)
 
     async def _watchdog(self) -> None:
-        loop = asyncio.get_running_loop()
         period_s = min(0.1, self.params.link_loss_s / 4)  # also the .tlog flush period
         while True:
-            await asyncio.sleep(period_s)
-            silent_s = loop.time() - self._last_heartbeat_s
+            await self._clock.sleep_until(self._clock.now_s() + period_s)
+            silent_s = self._clock.now_s() - self._last_heartbeat_s
             if self._connected and silent_s > self.params.link_loss_s:
                 self._connected = False
                 self._counters.link_lost += 1
@@ -356,7 +654,8 @@ class MavlinkUdpLink(MailboxStreams):
                 log.warning("camera stream changed to %r; keeping %s", uri, self._camera.url)
             return
         try:
-            self._camera = MjpegReader(uri, self._parts.put, self.params.mjpeg, self._stamps)
+            self._camera = MjpegReader(uri, self._parts.put, self.params.mjpeg, self._stamps,
+                                       now=self._clock.now_s)
         except InputError as exc:
             self._counters.video_uri_ignored += 1
             if self._counters.video_uri_ignored == 1:
@@ -382,6 +681,7 @@ class MavlinkUdpLink(MailboxStreams):
                             f"{exc.strerror or exc}") from None
         if self._tlog_path is not None:
             self._tlog = TlogWriter(self._tlog_path)
+        self._opened_s = self._clock.now_s()
         self._tasks.spawn(self._heartbeats(), "heartbeat")
         self._tasks.spawn(self._watchdog(), "watchdog")
 
@@ -414,7 +714,7 @@ class MavlinkUdpLink(MailboxStreams):
     def _on_datagram(self, data: bytes, addr: Any) -> None:
         tlog = self._tlog
         log_frame = None if tlog is None else (lambda raw: tlog.write(raw, time.time()))
-        now_s = asyncio.get_running_loop().time()
+        now_s = self._clock.now_s()
         for frame in self._codec.decode_datagram(data, log_frame):
             self._route(frame, addr, now_s)
 
@@ -428,6 +728,7 @@ class MavlinkUdpLink(MailboxStreams):
                 self._counters.rx_before_vehicle += 1
                 return
             self._vehicle = _Vehicle(frame.sysid, frame.compid)
+            self._modes = ModeWatch(profile_for(message))
             self._peer = addr
             log.info("MAVLink vehicle %d/%d at %s", frame.sysid, frame.compid, addr)
         vehicle = self._vehicle
@@ -442,6 +743,9 @@ class MavlinkUdpLink(MailboxStreams):
             self._on_ack(message)
         elif kind == "VIDEO_STREAM_INFORMATION":
             self._use_camera(str(message.uri))
+        elif kind == "AUTOPILOT_VERSION":
+            self._version = message
+            self._version_seen.set()
         elif kind == "STATUSTEXT":
             self._statustext.append((time.monotonic(), str(message.text)))
             log.info("vehicle: %s", message.text)
@@ -453,11 +757,12 @@ class MavlinkUdpLink(MailboxStreams):
         elif frame.compid != vehicle.compid:
             self._counters.rx_other_component += 1  # e.g. a camera's own heartbeat
         else:
-            if kind == "HEARTBEAT":
-                self._on_vehicle_heartbeat(now_s)
-            elif kind == "ATTITUDE":  # the vehicle's clock, for camera stamps
+            if kind == "ATTITUDE":  # the vehicle's clock, for camera stamps
                 self._stamps.observe(message.time_boot_ms / 1000.0, now_s)
             sample = self._assembler.update(message, now_s)
+            if kind == "HEARTBEAT":  # after the assembler: the armed flag is this beat's
+                self._on_vehicle_heartbeat(now_s)
+                self._on_mode(message)
             if sample is not None:
                 self._counters.telemetry_samples += 1
                 self._telemetry.put(sample)

@@ -73,6 +73,7 @@ WHITELIST: frozenset[str] = frozenset(
         "OBSTACLE_DISTANCE",
         "VIDEO_STREAM_INFORMATION",
         "STATUSTEXT",
+        "AUTOPILOT_VERSION",
     }
 )
 """The messages the ground station reads; every other one is counted and dropped."""
@@ -89,6 +90,17 @@ Accounting = Literal["frame", "datagram"]
 ZMode = Literal["signed", "throttle"]
 """MANUAL_CONTROL z: "signed" puts `up` in -1000..1000 (0 = hold altitude); "throttle" is the
 RC-stick convention of PX4 and ArduPilot, 0..1000 with 500 = hold altitude."""
+
+# SET_POSITION_TARGET_LOCAL_NED: velocities and the yaw rate used; position, acceleration and
+# yaw ignored.
+VELOCITY_YAW_RATE_MASK = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE)
+# VISION_POSITION_ESTIMATE.covariance: the upper triangle of the 6 x 6 pose covariance (x, y,
+# z, roll, pitch, yaw), row by row; these are the indices of its diagonal.
+POSE_COVARIANCE_DIAGONAL = (0, 6, 11, 15, 18, 20)
 
 # Values beyond these are not an indoor quadrotor: reject rather than fly on them.
 MAX_POSITION_M = 1.0e4
@@ -178,10 +190,23 @@ _USED_FLOATS: dict[str, tuple[str, ...]] = {
     "OBSTACLE_DISTANCE": ("increment_f", "angle_offset"),
     "VIDEO_STREAM_INFORMATION": (),
     "STATUSTEXT": (),
+    "AUTOPILOT_VERSION": (),
     # What the vehicle reads (`sim_bridge.mavlink.firmware`): COMMAND_LONG's params may be NaN
     # ("use the default"), so the vehicle checks the ones it uses itself.
     "MANUAL_CONTROL": (),
     "COMMAND_LONG": (),
+    "SET_MODE": (),
+    "SET_GPS_GLOBAL_ORIGIN": (),
+    "PING": (),
+    # The parameter protocol (sim_bridge.mavlink.param_protocol checks PARAM_SET's value).
+    "PARAM_REQUEST_LIST": (),
+    "PARAM_REQUEST_READ": (),
+    "PARAM_SET": (),
+    "FILE_TRANSFER_PROTOCOL": (),
+    "SET_POSITION_TARGET_LOCAL_NED": (),  # unused fields may be NaN: the type mask says which
+    "VISION_POSITION_ESTIMATE": ("x", "y", "z", "yaw"),
+    "ODOMETRY": ("x", "y"),  # the vehicle fuses x, y; the rest may be NaN (unknown)
+    "RC_CHANNELS_OVERRIDE": (),
 }
 # MANUAL_CONTROL: an axis at INT16_MAX is "not used"; any other value lies in +-1000.
 AXIS_UNUSED = 32767
@@ -386,6 +411,16 @@ class MavlinkCodec:
         return self._pack(self._mav.heartbeat_encode(
             mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE))
 
+    def limit(self, cmd: Command) -> Command:
+        """`limited_command`, counted: a non-finite command as `tx_nan_zeroed`, a clamped
+        one as `tx_clamped`."""
+        safe = limited_command(cmd)
+        if not cmd.is_finite():
+            self.counters.tx_nan_zeroed += 1
+        elif safe != cmd:
+            self.counters.tx_clamped += 1
+        return safe
+
     def manual_control(self, cmd: Command, target_system: int, *, z_mode: ZMode = "signed",
                        ) -> bytes:
         """MANUAL_CONTROL for a normalized body-frame command.
@@ -393,15 +428,39 @@ class MavlinkCodec:
         x = forward, y = right = -left, z = up (see `ZMode`), r = yaw clockwise = -yaw_ccw,
         each scaled to -1000..1000. A non-finite command goes out as zero, counted.
         """
-        safe = limited_command(cmd)
-        if not cmd.is_finite():
-            self.counters.tx_nan_zeroed += 1
-        elif safe != cmd:
-            self.counters.tx_clamped += 1
+        safe = self.limit(cmd)
         z = round(1000 * safe.up) if z_mode == "signed" else round(500 + 500 * safe.up)
         return self._pack(self._mav.manual_control_encode(
             target_system, round(1000 * safe.forward), round(-1000 * safe.left), z,
             round(-1000 * safe.yaw_ccw), 0))
+
+    def velocity_setpoint(self, target_system: int, target_component: int, *, frame: int,
+                          velocity_mps: tuple[float, float, float], yaw_rate_cw_rad_s: float,
+                          time_boot_ms: int) -> bytes:
+        """SET_POSITION_TARGET_LOCAL_NED with velocities (x, y, z of `frame`: north/forward,
+        east/right, down) and a yaw rate (clockwise positive); the rest ignored."""
+        vx, vy, vz = velocity_mps
+        return self._pack(self._mav.set_position_target_local_ned_encode(
+            time_boot_ms, target_system, target_component, frame, VELOCITY_YAW_RATE_MASK,
+            0, 0, 0, vx, vy, vz, 0, 0, 0, 0, yaw_rate_cw_rad_s))
+
+    def vision_position_estimate(self, usec: int, position_ned_m: tuple[float, float, float],
+                                 attitude_rad: tuple[float, float, float],
+                                 variances: tuple[float, float, float, float, float, float],
+                                 ) -> bytes:
+        """VISION_POSITION_ESTIMATE: a pose in local NED (roll, pitch, yaw as in ATTITUDE)
+        with the diagonal of its covariance (x, y, z in m^2, roll, pitch, yaw in rad^2)."""
+        covariance = [0.0] * 21
+        for index, variance in zip(POSE_COVARIANCE_DIAGONAL, variances, strict=True):
+            covariance[index] = variance
+        return self._pack(self._mav.vision_position_estimate_encode(
+            usec, *position_ned_m, *attitude_rad, covariance, 0))
+
+    def gps_global_origin(self, target_system: int, latitude_e7: int, longitude_e7: int,
+                          altitude_mm: int) -> bytes:
+        """SET_GPS_GLOBAL_ORIGIN: where the vehicle's local NED frame is anchored."""
+        return self._pack(self._mav.set_gps_global_origin_encode(
+            target_system, latitude_e7, longitude_e7, altitude_mm))
 
     def command_long(self, target_system: int, target_component: int, command: int,
                      params: tuple[float, float, float, float, float, float, float],

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.config import build, require
 from groundstation.errors import InputError
-from groundstation.link.mavlink.codec import ZMode
+from groundstation.link.mavlink.setpoints import VisionSigmas
 from groundstation.link.mjpeg import MjpegParams
 from groundstation.link.uri import query_fields, query_pairs, typed_query
 
@@ -45,7 +45,22 @@ class MavlinkParams:
     obstacle_rate_hz: float = 10.0  # OBSTACLE_DISTANCE
     takeoff_altitude_m: float = 1.0
     flying_altitude_m: float = 0.3  # "flying" without EXTENDED_SYS_STATE
-    z_mode: ZMode = "signed"  # MANUAL_CONTROL z, see mavlink.codec.ZMode
+    interface: Literal["auto", "setpoint", "manual"] = "auto"  # see mavlink.modes
+    # MANUAL_CONTROL z follows the autopilot (mavlink.modes); a value here is only checked.
+    z_mode: Literal["auto", "signed", "throttle"] = "auto"
+    setpoint_frame: Literal["body", "local"] = "body"  # local: rotated by the vehicle's yaw
+    setpoint_shaping: Literal["model", "gain"] = "model"  # see mavlink.setpoints
+    version_timeout_s: float = 1.5  # wait for AUTOPILOT_VERSION at connect (not generic)
+    mode_confirm_s: float = 3.0  # a mode change must show in a HEARTBEAT within this
+    preflight_retry_s: float = 0.5  # a refused take-off mode / arming tried again after this
+    setpoint_stream_hz: float = 10.0  # zero setpoints before and while entering OFFBOARD
+    offboard_lead_s: float = 0.5  # of them before asking for OFFBOARD (PX4 wants > 2 Hz)
+    vision: VisionSigmas = field(default_factory=VisionSigmas)
+    # The EKF origin sent to an autopilot that needs one (ArduPilot): the room's place on
+    # Earth matters to nothing here, the local frame is the room's.
+    origin_latitude_deg: float = 0.0
+    origin_longitude_deg: float = 0.0
+    origin_altitude_m: float = 0.0
     video_uri: str = ""  # overrides the camera's VIDEO_STREAM_INFORMATION
     signing_key: str = ""  # a MAVLink 2 signing key file (mavlink.signing); "": unsigned
     video_request_period_s: float = 1.0
@@ -59,12 +74,16 @@ class MavlinkParams:
         for key in ("heartbeat_period_s", "link_loss_s", "connect_timeout_s",
                     "command_ack_timeout_s", "command_in_progress_s", "telemetry_rate_hz",
                     "status_rate_hz", "obstacle_rate_hz", "takeoff_altitude_m",
-                    "video_request_period_s"):
+                    "video_request_period_s", "version_timeout_s", "mode_confirm_s",
+                    "preflight_retry_s", "setpoint_stream_hz", "offboard_lead_s"):
             require(getattr(self, key) > 0, key, "must be positive")
         require(self.command_attempts >= 1, "command_attempts", "must be at least 1")
         require(self.video_request_attempts >= 0, "video_request_attempts",
                 "must not be negative")
         require(self.flying_altitude_m >= 0, "flying_altitude_m", "must not be negative")
+        require(abs(self.origin_latitude_deg) <= 90, "origin_latitude_deg", "must be in -90..90")
+        require(abs(self.origin_longitude_deg) <= 180, "origin_longitude_deg",
+                "must be in -180..180")
         require(self.receive_buffer_bytes > 0, "receive_buffer_bytes", "must be positive")
         require(self.link_loss_s > self.heartbeat_period_s, "link_loss_s",
                 "must be longer than heartbeat_period_s")

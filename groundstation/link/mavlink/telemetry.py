@@ -77,7 +77,8 @@ class TelemetryAssembler:
     HEARTBEAT gives the armed flag, SYS_STATUS the battery, EXTENDED_SYS_STATE the flight
     state; without EXTENDED_SYS_STATE the vehicle counts as flying when armed and above
     `flying_altitude_m`. A sample is produced on each ATTITUDE or velocity message once both
-    kinds have been seen.
+    kinds have been seen. LOCAL_POSITION_NED's position, in the room frame, is the sample's
+    `position_room_m` while it is fresh; `handed_over` is the adapter's to set.
     """
 
     def __init__(self, *, flying_altitude_m: float = 0.3, position_fresh_s: float = 1.0,
@@ -88,6 +89,8 @@ class TelemetryAssembler:
         self._attitude_s = 0.0
         self._motion: _Motion | None = None
         self._position_s = -math.inf
+        self._position_room_m: tuple[float, float, float] | None = None
+        self.handed_over = False
         self._flow: tuple[int, float] | None = None  # (time_usec, ground_distance) of the last
         self._armed = False
         self._emergency = False
@@ -98,6 +101,17 @@ class TelemetryAssembler:
     def yaw_ned_rad(self) -> float | None:
         """The latest NED yaw, for north-aligned range sweeps."""
         return None if self._attitude is None else float(self._attitude.yaw)
+
+    @property
+    def tilt_rad(self) -> tuple[float, float]:
+        """The latest (roll, pitch); zeros before any ATTITUDE."""
+        att = self._attitude
+        return (0.0, 0.0) if att is None else (float(att.roll), float(att.pitch))
+
+    @property
+    def landed_state(self) -> FlightState | None:
+        """EXTENDED_SYS_STATE's state (None before one)."""
+        return self._landed_state
 
     @property
     def armed(self) -> bool:
@@ -120,6 +134,8 @@ class TelemetryAssembler:
             north, west, up = room_from_ned(message.vx, message.vy, message.vz)
             self._motion = _Motion(now_s, -float(message.z), up, north, west, body_frame=False)
             self._position_s = now_s
+            self._position_room_m = room_from_ned(float(message.x), float(message.y),
+                                                  float(message.z))
             return self._sample()
         elif kind == "OPTICAL_FLOW" and now_s - self._position_s > self._position_fresh_s:
             self._motion = self._flow_motion(message, now_s)
@@ -146,6 +162,7 @@ class TelemetryAssembler:
         if att is None or motion is None:
             return None
         yaw_room = room_yaw_from_ned_yaw(att.yaw)
+        fresh = motion.time_s - self._position_s <= self._position_fresh_s
         if motion.body_frame:
             forward, left = motion.vx_mps, motion.vy_mps
         else:
@@ -162,6 +179,8 @@ class TelemetryAssembler:
             battery_pct=self._battery_pct,
             armed=self._armed,
             flight_state=self._flight_state(motion.altitude_m),
+            position_room_m=self._position_room_m if fresh else None,
+            handed_over=self.handed_over,
         )
 
     def _flight_state(self, altitude_m: float) -> FlightState:

@@ -1,7 +1,11 @@
 """A MAVLink vehicle for tests, written with plain pymavlink frames over a real UDP socket.
 
 It sends heartbeats and telemetry, answers COMMAND_LONG by a per-command policy, advertises
-a camera stream when asked, and records everything the ground station sent.
+a camera stream when asked, and records everything the ground station sent. Its `autopilot`
+sets the wire behaviour it plays: GENERIC (the default: no modes), or ArduPilot / PX4, whose
+mode numbers it reports in `custom_mode`, changes on MAV_CMD_DO_SET_MODE with their rules
+written out here (ArduCopter takes off in GUIDED only; PX4 holds in AUTO.LOITER after a
+take-off and enters OFFBOARD only while setpoints stream), and AUTOPILOT_VERSION.
 """
 
 from __future__ import annotations
@@ -20,6 +24,12 @@ from groundstation.link.mavlink.codec import enable_signing
 Policy = Literal["accept", "deny", "silent", "in_progress", "unsupported"]
 
 CAMERA_COMPID = mavlink.MAV_COMP_ID_CAMERA
+# The modes the peer's rules name, written out from the autopilots' tables (not our modes.py).
+ARDUCOPTER_GUIDED, ARDUCOPTER_LOITER, ARDUCOPTER_LAND, ARDUCOPTER_STABILIZE = 4, 5, 9, 0
+PX4_OFFBOARD = 6 << 16
+PX4_POSCTL = 3 << 16
+PX4_HOLD = 4 << 16 | 3 << 24  # AUTO.LOITER
+PX4_LAND = 4 << 16 | 6 << 24  # AUTO.LAND
 
 
 @dataclass
@@ -38,6 +48,7 @@ class VehicleState:
     battery_pct: int = 80
     armed: bool = False
     landed_state: int = mavlink.MAV_LANDED_STATE_ON_GROUND
+    custom_mode: int = 0
 
 
 @dataclass
@@ -47,6 +58,8 @@ class Received:
     heartbeats: list[Any] = field(default_factory=list)
     manual_controls: list[Any] = field(default_factory=list)
     command_longs: list[Any] = field(default_factory=list)
+    setpoints: list[Any] = field(default_factory=list)  # SET_POSITION_TARGET_LOCAL_NED
+    visions: list[Any] = field(default_factory=list)  # VISION_POSITION_ESTIMATE
     others: list[Any] = field(default_factory=list)
 
 
@@ -63,7 +76,7 @@ class MavlinkPeer:
 
     def __init__(self, *, gcs_addr: tuple[str, int] | None = None, sysid: int = 1,
                  compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
-                 autopilot: int = mavlink.MAV_AUTOPILOT_PX4,
+                 autopilot: int = mavlink.MAV_AUTOPILOT_GENERIC,
                  heartbeat_period_s: float = 0.2, telemetry_period_s: float = 0.02) -> None:
         self.gcs_addr = gcs_addr
         self.state = VehicleState()
@@ -77,6 +90,12 @@ class MavlinkPeer:
         self.telemetry_period_s = telemetry_period_s
         self.on_command: Callable[[Any], None] | None = None
         self.velocity_message: Literal["local_position", "optical_flow"] = "local_position"
+        # AUTOPILOT_VERSION.capabilities (None: never answers the request)
+        self.capabilities: int | None = (
+            mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+        self.mode_changes: list[int] = []  # custom_mode after each accepted DO_SET_MODE
         self._boot_s = 0.0
         self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._camera = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=CAMERA_COMPID)
@@ -134,7 +153,12 @@ class MavlinkPeer:
         if self.state.armed:
             base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         return self._mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, self._autopilot, base_mode,
-                                          0, mavlink.MAV_STATE_ACTIVE)
+                                          self.state.custom_mode, mavlink.MAV_STATE_ACTIVE)
+
+    def set_mode_now(self, custom_mode: int) -> None:
+        """A mode change on the vehicle's side (a pilot's switch), shown at once."""
+        self.state.custom_mode = custom_mode
+        self.send(self.heartbeat_message())
 
     def vehicle_s(self) -> float:
         """The vehicle's own clock (time since boot), as in time_boot_ms."""
@@ -197,6 +221,10 @@ class MavlinkPeer:
             elif kind == "COMMAND_LONG":
                 self.received.command_longs.append(message)
                 self._answer(message)
+            elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+                self.received.setpoints.append((asyncio.get_running_loop().time(), message))
+            elif kind == "VISION_POSITION_ESTIMATE":
+                self.received.visions.append(message)
             else:
                 self.received.others.append(message)
 
@@ -210,14 +238,19 @@ class MavlinkPeer:
                 self.send(self._camera.video_stream_information_encode(
                     1, 1, mavlink.VIDEO_STREAM_TYPE_TCP_MPEG, 0, 30.0, 320, 240, 0, 0, 64,
                     b"bottom", self.video_uri.encode(), 0, 0), self._camera)
+            elif (wanted == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+                  and self.capabilities is not None):
+                self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
+                self.send(self._mav.autopilot_version_encode(
+                    self.capabilities, 0x04050000, 0, 0, 0, bytes(8), bytes(8), bytes(8), 0, 0,
+                    1, bytes(18)))
             return
         policy = self.policies.get(cmd.command, "accept")
         if policy == "silent" or self.silent:
             return
 
         def ack(result: int) -> None:
-            self.send(self._mav.command_ack_encode(cmd.command, result, 0, 0,
-                                                   cmd.get_srcSystem(), cmd.get_srcComponent()))
+            self._ack(cmd, result)
 
         if policy == "deny":
             self.send(self._mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING,
@@ -225,11 +258,41 @@ class MavlinkPeer:
             ack(mavlink.MAV_RESULT_DENIED)
         elif policy == "unsupported":
             ack(mavlink.MAV_RESULT_UNSUPPORTED)
+        elif (refusal := self._refusal(cmd)) is not None:
+            ack(refusal)
         elif policy == "in_progress":
             ack(mavlink.MAV_RESULT_IN_PROGRESS)
             asyncio.get_running_loop().call_later(0.3, self._accept, cmd, ack)
         else:
             self._accept(cmd, ack)
+
+    def _ack(self, cmd: Any, result: int) -> None:
+        self.send(self._mav.command_ack_encode(cmd.command, result, 0, 0, cmd.get_srcSystem(),
+                                               cmd.get_srcComponent()))
+
+    def _refusal(self, cmd: Any) -> int | None:
+        """The autopilot's own rules: a MAV_RESULT refusing `cmd`, or None."""
+        if (self._autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+                and cmd.command == mavlink.MAV_CMD_NAV_TAKEOFF
+                and self.state.custom_mode != ARDUCOPTER_GUIDED):
+            return int(mavlink.MAV_RESULT_DENIED)  # ArduCopter takes off in GUIDED-like modes only
+        if (self._autopilot == mavlink.MAV_AUTOPILOT_PX4
+                and cmd.command == mavlink.MAV_CMD_DO_SET_MODE
+                and self._mode_of(cmd) == PX4_OFFBOARD and not self._setpoints_streaming()):
+            return int(mavlink.MAV_RESULT_TEMPORARILY_REJECTED)  # OFFBOARD needs setpoints first
+        return None
+
+    def _setpoints_streaming(self) -> bool:
+        """PX4's rule: setpoints above 2 Hz for the last second."""
+        now = asyncio.get_running_loop().time()
+        return sum(1 for t, _ in self.received.setpoints if now - t <= 1.0) > 2
+
+    def _mode_of(self, cmd: Any) -> int:
+        """DO_SET_MODE's custom_mode: ArduPilot's number in param2, PX4's main and sub mode
+        in param2 and param3."""
+        if self._autopilot == mavlink.MAV_AUTOPILOT_PX4:
+            return int(cmd.param2) << 16 | int(cmd.param3) << 24
+        return int(cmd.param2)
 
     def _accept(self, cmd: Any, ack: Callable[[int], None]) -> None:
         s = self.state
@@ -237,13 +300,22 @@ class MavlinkPeer:
             s.armed = cmd.param1 == 1
         elif cmd.command == mavlink.MAV_CMD_NAV_TAKEOFF:
             s.landed_state, s.down_m = mavlink.MAV_LANDED_STATE_IN_AIR, -cmd.param7
+            if self._autopilot == mavlink.MAV_AUTOPILOT_PX4:
+                s.custom_mode = PX4_HOLD  # climbs in AUTO.TAKEOFF, then holds
         elif cmd.command == mavlink.MAV_CMD_NAV_LAND:
             s.landed_state, s.down_m = mavlink.MAV_LANDED_STATE_ON_GROUND, 0.0
+        elif cmd.command == mavlink.MAV_CMD_DO_SET_MODE:
+            s.custom_mode = self._mode_of(cmd)
+            self.mode_changes.append(s.custom_mode)
+            if s.custom_mode in (ARDUCOPTER_LAND, PX4_LAND):
+                s.landed_state, s.down_m = mavlink.MAV_LANDED_STATE_ON_GROUND, 0.0
         if self.on_command is not None:
             self.on_command(cmd)
         ack(mavlink.MAV_RESULT_ACCEPTED)
-        if cmd.command in (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND):
+        if cmd.command in (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND,
+                           mavlink.MAV_CMD_DO_SET_MODE):
             self.send_status_now()
+            self.send(self.heartbeat_message())
 
 
 def manual_control_as_body(message: Any) -> tuple[float, float, float, float]:

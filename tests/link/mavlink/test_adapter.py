@@ -278,8 +278,10 @@ async def test_an_ack_for_another_gcs_does_not_answer_ours() -> None:
 
 async def test_manual_control_axes_in_throttle_mode() -> None:
     port = free_udp_port()
-    async with (MavlinkPeer(gcs_addr=("127.0.0.1", port)) as peer,
-                listen_link(port, z_mode="throttle") as link):
+    async with (MavlinkPeer(gcs_addr=("127.0.0.1", port),
+                            autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA) as peer,
+                listen_link(port, interface="manual") as link):
+        await link.takeoff(timeout=3.0)  # sticks count once in LOITER, after the take-off
         link.send_command(Command(forward=0.2, left=0.4, up=0.0, yaw_ccw=0.5))
         link.send_command(Command(up=-1.0))
         await eventually(lambda: len(peer.received.manual_controls) == 2)

@@ -1,0 +1,7 @@
+"""`python -m groundstation`: the `groundstation` command line."""
+
+import sys
+
+from groundstation.cli import main
+
+sys.exit(main())

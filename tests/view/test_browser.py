@@ -1,0 +1,153 @@
+"""The live map in a real browser: headless Chromium (Debian's `chromium` and
+`chromium-driver`, installed by .ci/run) driven by Selenium, watching a real-time flight of
+the default room (`groundstation fly --view`: the in-process emulator over real UDP, the bus
+on a loopback port). The test reads the page's DOM as it flies, clicks the map, and checks
+the screenshot it saves."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.support.ports import free_tcp_port
+
+CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()),
+                       reason="needs Debian's chromium and chromium-driver (.ci/run installs "
+                              "them)"),
+]
+webdriver = pytest.importorskip("selenium.webdriver")
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+
+FLIGHT_TIMEOUT_S = 150.0
+SAMPLE_PERIOD_S = 0.2
+ON_PATH_M = 0.05  # a marker position is on the flown path within the rounding of the payload
+GOAL = (3.0, 3.0)  # the default room's goal: clicked again mid-flight, the flight is unchanged
+READ_PAGE = """
+const drone = document.querySelector('#drones .drone'), map = document.getElementById('map');
+const reply = document.getElementById('reply');
+return {phase: document.body.dataset.phase, connected: document.body.dataset.connected,
+        x: drone ? Number(drone.dataset.x) : null, y: drone ? Number(drone.dataset.y) : null,
+        sensed: Number(map.dataset.sensedCount), abandoned: Number(map.dataset.abandonedPaths),
+        reasons: [...document.querySelectorAll('#paths .path, #abandoned .path')]
+                   .map((p) => p.dataset.reason),
+        accepted: reply.dataset.accepted, reply: reply.textContent};
+"""
+# The click's offset from the map's centre (Selenium's origin) that lands on room (x, y).
+OFFSET_OF = """
+const map = document.getElementById('map'), world = document.getElementById('world');
+const p = map.createSVGPoint(); p.x = arguments[0]; p.y = arguments[1];
+const at = p.matrixTransform(world.getScreenCTM()), box = map.getBoundingClientRect();
+return [at.x - box.left - box.width / 2, at.y - box.top - box.height / 2];
+"""
+
+
+@pytest.fixture
+def browser(tmp_path: Path) -> Iterator[Any]:
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run",
+                 f"--user-data-dir={tmp_path / 'chromium'}", "--window-size=1280,860"):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(options=options, service=Service(str(CHROMEDRIVER)))
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+@pytest.fixture
+def flight(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[bytes], Path, str]]:
+    """`groundstation fly --view` in real time; its folder and the page's address."""
+    out, stderr = tmp_path / "flight", tmp_path / "fly.stderr"
+    with stderr.open("wb") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "groundstation", "fly", "--view", "--view-port", "0",
+             "--zenoh-listen", f"tcp/127.0.0.1:{free_tcp_port()}", "--out", str(out), "--json"],
+            stdout=subprocess.PIPE, stderr=err, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        deadline = time.monotonic() + 30.0
+        while not (found := re.search(r"view: (http://\S+)", stderr.read_text())):
+            assert proc.poll() is None and time.monotonic() < deadline, stderr.read_text()
+            time.sleep(0.1)
+        yield proc, out, found.group(1)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+
+
+def _distance_to_polyline_m(point: tuple[float, float], line: list[tuple[float, float]]) -> float:
+    best = math.inf
+    for (ax, ay), (bx, by) in itertools.pairwise(line):
+        dx, dy = bx - ax, by - ay
+        t = 0.0 if dx == dy == 0 else max(0.0, min(1.0, ((point[0] - ax) * dx + (point[1] - ay)
+                                                         * dy) / (dx * dx + dy * dy)))
+        best = min(best, math.hypot(point[0] - ax - t * dx, point[1] - ay - t * dy))
+    return best
+
+
+def test_the_page_follows_a_real_time_flight_and_sends_a_goal(
+        browser: Any, flight: tuple[subprocess.Popen[bytes], Path, str], tmp_path: Path) -> None:
+    proc, out, url = flight
+    browser.get(url)
+    samples: list[dict[str, Any]] = []
+    clicked = False
+    deadline = time.monotonic() + FLIGHT_TIMEOUT_S
+    while time.monotonic() < deadline:
+        page = browser.execute_script(READ_PAGE)
+        samples.append(page)
+        if page["phase"] == "landed":
+            break
+        if not clicked and page["phase"] == "follow" and page["sensed"] > 0:
+            dx, dy = browser.execute_script(OFFSET_OF, *GOAL)
+            ActionChains(browser).move_to_element_with_offset(
+                browser.find_element(By.ID, "map"), round(dx), round(dy)).click().perform()
+            clicked = True
+        time.sleep(SAMPLE_PERIOD_S)
+    last = samples[-1]
+    screenshot = tmp_path / "view.png"
+    browser.save_screenshot(str(screenshot))
+    summary = json.loads(proc.communicate(timeout=60)[0])
+
+    assert last["phase"] == "landed", last
+    assert clicked and last["accepted"] == "true", last["reply"]
+    assert "goal" in last["reply"] and "accepted" in last["reply"]
+    # The sensed obstacle is drawn, and the path it forced is there with the abandoned ones.
+    assert last["sensed"] >= 1 and last["abandoned"] >= 1 and "replan" in last["reasons"]
+    first_sensed = next(i for i, s in enumerate(samples) if s["sensed"] > 0)
+    assert any(s["x"] is not None for s in samples[:first_sensed])
+    # The marker went along the flown path: every position it showed is on the logged
+    # estimate, and together they span the flight from start to goal.
+    flown = [(r["estimate"]["x_m"], r["estimate"]["y_m"])
+             for r in map(json.loads, (out / "flight.jsonl").read_text().splitlines())
+             if r["kind"] == "tick" and r["estimate"] is not None]
+    shown = [(s["x"], s["y"]) for s in samples if s["x"] is not None]
+    assert len(set(shown)) > 20
+    assert max(_distance_to_polyline_m(p, flown) for p in shown) < ON_PATH_M
+    assert math.dist(shown[0], (0.5, 0.5)) < 0.2 and math.dist(shown[-1], GOAL) < 0.2
+    assert summary["outcome"] == "reached", summary
+    # Not blank: the room's tiles, the drone's colour and the obstacles are all in the image.
+    image = cv2.imread(str(screenshot))
+    assert image is not None and image.shape[0] > 400
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
+    drone_bgr = np.array([0xc0, 0x65, 0x15])
+    assert (np.abs(image.astype(int) - drone_bgr).sum(axis=2) < 30).sum() > 100
