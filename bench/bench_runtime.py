@@ -1,81 +1,55 @@
-"""Runtime figures: the 15 Hz loop during a real-time flight, and the lockstep speed-up.
+"""Runtime figures (issue 13), before and after, measured in the same run.
 
-Prints, from one run, for the default room (configs/fig14_room.toml):
+    python bench/bench_runtime.py [--before-rev 8c5afa0] [--before DIR] [--only-after]
 
-- real time: `python -m sim_bridge` in its own process (so the CPU measured is the ground
-  station's alone), the ground station in this one over real UDP and HTTP, localization in
-  its worker thread. Per flight: tick compute time p50 / p99, latency p99 (frame capture to
-  command sent), tick start lateness p99, overruns per 1,000 ticks, and the CPU share of one
-  core (process CPU time over wall time, every thread included);
-- lockstep: the same mission with the in-process emulator on the lockstep clock: simulated
-  seconds per wall second (the speed-up against real time).
+For the default room (configs/fig14_room.toml), each side flies:
 
-Each is measured twice in the same run: with the tile localization, and with the
-localization disabled, fixes fed from the emulator's truth instead (over zenoh from
-sim_bridge in real time, from the SimDrone in lockstep), so that the ratios show where the
-time goes. Flight logs go to a temporary folder.
+- real time: `python -m sim_bridge` of that side in its own process (so the CPU measured is
+  the ground station's alone), the ground station in the measuring process over real UDP and
+  HTTP, localization in its worker thread: latency p99 (frame capture to the command sent
+  with its fix), tick compute p50 / p99, one frame's localization in the worker p50, tick
+  lateness p99, overruns per 1,000 ticks, the CPU share of one core (process CPU time over
+  wall time, every thread included);
+- lockstep: the same mission with the in-process emulator on the lockstep clock, with the
+  tile localization and with fixes fed from the emulator's truth: simulated seconds per wall
+  second. A few of its rendered frames are then read by `Localizer.locate` alone (no flight
+  around it): the detector's own time, for the worker's figure to be set beside.
 
-Usage: python bench/bench_runtime.py
+"before" is commit `--before-rev` (default 8c5afa0, the main before issue 13's remaining
+work): `git archive REV groundstation sim_bridge` unpacked into a temporary directory (or
+`--before DIR`, a tree holding both packages); "after" is this checkout. Each side is
+measured by this script in a subprocess with its tree first on sys.path (this repo's
+`bench` and `tests` helpers beside it), one side after the other, so both meet the same
+load. The code below uses only what both trees have: the new `[runtime] tick` is left at
+its default. Flight logs go to a temporary folder.
 """
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import zenoh
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from bench.timing import percentiles
-from groundstation.link.mavlink.adapter import MavlinkUdpLink
-from groundstation.link.mavlink.params import MavlinkParams
-from groundstation.link.waiting import EventLoopClock
-from groundstation.localization.fix import Fix
-from groundstation.ports import Clock, DroneLink
-from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
-from groundstation.runtime.flight_loop import FlightRuntime, Localize, tile_localizer
-from groundstation.runtime.setup import FlightSetup, load_setup
-from groundstation.runtime.summary import summarize
-from groundstation.types import CameraFrame, Telemetry
-from sim_bridge.config import sim_config_from_scenario
-from sim_bridge.inprocess_link import LockstepEmulator
-from tests.support.ports import free_tcp_port, free_udp_port
-
-REPO = Path(__file__).resolve().parent.parent
-SCENARIO = REPO / "configs" / "fig14_room.toml"
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "configs" / "fig14_room.toml"
+DETECTOR_FRAMES = 30  # rendered frames kept from the lockstep flight for the detector alone
+DETECTOR_EVERY = 8  # one frame kept out of this many
 
 
-@dataclass(frozen=True)
-class Figures:
-    compute_p50_ms: float
-    compute_p99_ms: float
-    locate_p50_ms: float  # one frame's localization (0 when fed from the truth)
-    locate_p99_ms: float
-    latency_p99_ms: float
-    lateness_p99_ms: float
-    overruns_per_1000: float
-    cpu_share: float  # of one core
-    sim_s: float
-    wall_s: float
-    outcome: str
-
-
-def truth_fix(x_m: float, y_m: float, yaw_rad: float, z_m: float) -> Fix:
-    return Fix(x_m, y_m, yaw_rad, z_m, 1.0, (0, 0), 1)
-
-
-async def fly(setup: FlightSetup, link: DroneLink, clock: Clock, localize: Localize,
-              folder: Path, *, inline: bool) -> tuple[list[dict[str, Any]], float, float]:
+async def fly(setup: Any, link: Any, clock: Any, localize: Any, folder: Path, *,
+              inline: bool) -> tuple[list[dict[str, Any]], float, float]:
     """One flight; its records, wall seconds and process CPU seconds."""
+    from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
+    from groundstation.runtime.flight_loop import FlightRuntime
+
     path = folder / f"flight-{time.monotonic_ns()}.jsonl"
     with FlightLogWriter(path) as writer:
         runtime = FlightRuntime(setup.scenario, link=link, clock=clock, localize=localize,
@@ -88,126 +62,180 @@ async def fly(setup: FlightSetup, link: DroneLink, clock: Clock, localize: Local
     return list(read_flight_log(path)), wall, cpu
 
 
-def figures(records: list[dict[str, Any]], wall_s: float, cpu_s: float) -> Figures:
+def figures(records: list[dict[str, Any]], wall_s: float, cpu_s: float) -> dict[str, Any]:
+    from bench.timing import percentiles
+    from groundstation.runtime.summary import summarize
+
     summary = summarize(records, log="", plot=None)
     ticks = [r for r in records if r["kind"] == "tick"]
-    lateness = [t["timing"]["lateness_ms"] for t in ticks]
-    locate_p50_ms, locate_p99_ms = percentiles(
-        [f["compute_ms"] for t in ticks for f in t["fixes"] if f is not None], (50, 99))
-    return Figures(
-        compute_p50_ms=summary["tick_compute_ms_p50"],
-        compute_p99_ms=summary["tick_compute_ms_p99"],
-        locate_p50_ms=locate_p50_ms,
-        locate_p99_ms=locate_p99_ms,
-        latency_p99_ms=summary["latency_ms_p99"] or float("nan"),
-        lateness_p99_ms=percentiles(lateness, (99,))[0],
-        overruns_per_1000=1000.0 * summary["overruns"] / max(1, summary["ticks"]),
-        cpu_share=cpu_s / wall_s,
-        sim_s=ticks[-1]["t_s"] if ticks else 0.0,
-        wall_s=wall_s,
-        outcome=summary["outcome"],
-    )
+    locate_ms = [f["compute_ms"] for t in ticks for f in t["fixes"] if f is not None]
+    return {
+        "outcome": summary["outcome"],
+        "latency_p99_ms": summary["latency_ms_p99"],
+        "compute_p50_ms": summary["tick_compute_ms_p50"],
+        "compute_p99_ms": summary["tick_compute_ms_p99"],
+        "locate_p50_ms": percentiles(locate_ms, (50,))[0] if locate_ms else 0.0,
+        "lateness_p99_ms": percentiles([t["timing"]["lateness_ms"] for t in ticks], (99,))[0],
+        "overruns_per_1000": 1000.0 * summary["overruns"] / max(1, summary["ticks"]),
+        "cpu_share": cpu_s / wall_s,
+        "speed_up": (ticks[-1]["t_s"] if ticks else 0.0) / wall_s,
+    }
 
 
-def realtime(setup: FlightSetup, folder: Path, *, tiles: bool) -> Figures:
-    """Against `python -m sim_bridge` in its own process, over UDP, in real time."""
-    gcs, zenoh_port = free_udp_port(), free_tcp_port()
+def realtime(setup: Any, tree: Path, folder: Path) -> dict[str, Any]:
+    """Against the tree's `python -m sim_bridge` in its own process, over UDP, in real time."""
+    from groundstation.link.mavlink.adapter import MavlinkUdpLink
+    from groundstation.link.mavlink.params import MavlinkParams
+    from groundstation.link.waiting import EventLoopClock
+    from groundstation.runtime.flight_loop import tile_localizer
+    from tests.support.ports import free_udp_port
+
+    gcs = free_udp_port()
     sim = subprocess.Popen(
         [sys.executable, "-m", "sim_bridge", "--scenario", str(SCENARIO), "--mavlink-port", "0",
-         "--camera-port", "0", "--mavlink-gcs", f"127.0.0.1:{gcs}",
-         "--zenoh-listen", f"tcp/127.0.0.1:{zenoh_port}"],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    truth: dict[str, Any] = {}
-    config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("listen/endpoints", "[]")
-    config.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{zenoh_port}"]))
+         "--camera-port", "0", "--mavlink-gcs", f"127.0.0.1:{gcs}"],
+        cwd=tree, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         assert sim.stdout is not None
         for line in sim.stdout:  # wait until it serves
             if "clock: real time" in line:
                 break
-        session = zenoh.open(config)
-        try:
-            session.declare_subscriber(
-                "sim/drone1/truth",
-                lambda s: truth.update(json.loads(s.payload.to_bytes())))
-            link = MavlinkUdpLink.from_uri(f"mavlink+udp://127.0.0.1:{gcs}",
-                                           MavlinkParams(takeoff_altitude_m=1.2))
-
-            def from_truth(frame: CameraFrame, telemetry: Telemetry | None) -> Fix | None:
-                state = dict(truth)
-                return truth_fix(state["x_m"], state["y_m"], state["yaw_rad"],
-                                 state["z_m"]) if state else None
-
-            localize = tile_localizer(setup.localizer()) if tiles else from_truth
-            records, wall, cpu = asyncio.run(fly(setup, link, EventLoopClock(), localize,
-                                                 folder, inline=False))
-        finally:
-            session.close()  # type: ignore[no-untyped-call]
+        link = MavlinkUdpLink.from_uri(f"mavlink+udp://127.0.0.1:{gcs}",
+                                       MavlinkParams(takeoff_altitude_m=1.2))
+        return figures(*asyncio.run(fly(setup, link, EventLoopClock(),
+                                        tile_localizer(setup.localizer()), folder,
+                                        inline=False)))
     finally:
         sim.terminate()
         sim.wait(20)
         if sim.stdout is not None:
             sim.stdout.close()
-    return figures(records, wall, cpu)
 
 
-def lockstep(setup: FlightSetup, folder: Path, *, tiles: bool) -> Figures:
+def lockstep(setup: Any, folder: Path, *, tiles: bool,
+             kept: list[tuple[Any, Any]] | None = None) -> dict[str, Any]:
+    """One lockstep flight, with the tile localization or fixes fed from the truth; with
+    `kept`, every DETECTOR_EVERY-th frame read (with its telemetry) is kept there."""
+    from groundstation.localization.fix import Fix
+    from groundstation.runtime.flight_loop import tile_localizer
+    from sim_bridge.config import sim_config_from_scenario
+    from sim_bridge.inprocess_link import LockstepEmulator
+
+    tile = tile_localizer(setup.localizer())
+    read = [0]
+
     async def run() -> tuple[list[dict[str, Any]], float, float]:
         scenario = setup.scenario
         async with LockstepEmulator(scenario, sim_config_from_scenario(scenario)) as emu:
-            def from_truth(frame: CameraFrame, telemetry: Telemetry | None) -> Fix | None:
-                pose = emu.sim.pose
-                return truth_fix(pose.x_m, pose.y_m, pose.yaw_rad, pose.z_m)
+            def localize(frame: Any, telemetry: Any) -> Any:
+                if not tiles:
+                    pose = emu.sim.pose
+                    return Fix(pose.x_m, pose.y_m, pose.yaw_rad, pose.z_m, 1.0, (0, 0), 1)
+                read[0] += 1
+                if (kept is not None and read[0] % DETECTOR_EVERY == 0
+                        and len(kept) < DETECTOR_FRAMES):
+                    kept.append((frame, telemetry))
+                return tile(frame, telemetry)
 
-            localize = tile_localizer(setup.localizer()) if tiles else from_truth
             return await fly(setup, emu.link, emu.clock, localize, folder, inline=True)
 
     return figures(*asyncio.run(run()))
 
 
-def report(name: str, with_tiles: Figures, truth_fed: Figures,
-           keys: tuple[tuple[str, Callable[[Figures], float], str], ...]) -> None:
-    print(f"\n{name}: tile localization vs fixes fed from the truth "
-          f"({with_tiles.outcome} / {truth_fed.outcome})")
-    print(f"  {'figure':<28}{'tiles':>12}{'truth-fed':>12}{'ratio':>10}")
-    for label, get, unit in keys:
-        a, b = get(with_tiles), get(truth_fed)
-        ratio = f"{a / b:10.2f}" if b else f"{'n/a':>10}"
-        print(f"  {label:<28}{a:>10.3f}{unit:<2}{b:>10.3f}{unit:<2}{ratio}")
+def detector_alone_ms(setup: Any, kept: list[tuple[Any, Any]]) -> float:
+    """`Localizer.locate` (as the runtime calls it) on the kept frames, nothing else running:
+    the p50 of each frame's best of three."""
+    from groundstation.runtime.flight_loop import tile_localizer
+
+    locate = tile_localizer(setup.localizer())
+    for frame, _ in kept:
+        _ = frame.image  # decoded (if it is a JPEG) outside the timing: the detector's alone
+    best_ms = []
+    for frame, telemetry in kept:
+        runs = []
+        for _ in range(3):
+            began = time.perf_counter()
+            locate(frame, telemetry)
+            runs.append((time.perf_counter() - began) * 1000.0)
+        best_ms.append(min(runs))
+    return statistics.median(best_ms)
+
+
+def measure(tree: Path) -> dict[str, Any]:
+    """Every figure of one side (imports the packages first on sys.path: the tree's)."""
+    from groundstation.runtime.setup import load_setup
+
+    setup = load_setup(SCENARIO)
+    kept: list[tuple[Any, Any]] = []
+    with tempfile.TemporaryDirectory() as temp:
+        folder = Path(temp)
+        real = realtime(setup, tree, folder)
+        tiles = lockstep(setup, folder, tiles=True, kept=kept)
+        truth = lockstep(setup, folder, tiles=False)
+    return {"realtime": real, "lockstep": tiles, "lockstep_truth": truth,
+            "detector_ms": detector_alone_ms(setup, kept)}
+
+
+def run_side(tree: Path) -> dict[str, Any]:
+    command = [sys.executable, __file__, "--worker", str(tree)]
+    done = subprocess.run(command, check=True, capture_output=True, text=True, cwd=tree)
+    side: dict[str, Any] = json.loads(done.stdout.splitlines()[-1])
+    return side
+
+
+def revision_tree(revision: str, into: Path) -> Path:
+    """`revision`'s `groundstation` and `sim_bridge`, plus this repo's bench and tests."""
+    archive = subprocess.run(["git", "archive", revision, "groundstation", "sim_bridge"],
+                             cwd=ROOT, check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    for helper in ("bench", "tests"):
+        (into / helper).symlink_to(ROOT / helper)
+    return into
+
+
+ROWS: tuple[tuple[str, str, Callable[[dict[str, Any]], float]], ...] = (
+    ("latency p99, capture->command", "ms", lambda s: s["realtime"]["latency_p99_ms"]),
+    ("tick compute p50", "ms", lambda s: s["realtime"]["compute_p50_ms"]),
+    ("tick compute p99", "ms", lambda s: s["realtime"]["compute_p99_ms"]),
+    ("localize a frame p50, worker", "ms", lambda s: s["realtime"]["locate_p50_ms"]),
+    ("  the detector alone p50", "ms", lambda s: s["detector_ms"]),
+    ("  worker / detector alone", "x",
+     lambda s: s["realtime"]["locate_p50_ms"] / s["detector_ms"]),
+    ("CPU, share of one core", "", lambda s: s["realtime"]["cpu_share"]),
+    ("tick lateness p99", "ms", lambda s: s["realtime"]["lateness_p99_ms"]),
+    ("overruns per 1,000 ticks", "", lambda s: s["realtime"]["overruns_per_1000"]),
+    ("lockstep speed-up, tiles", "x", lambda s: s["lockstep"]["speed_up"]),
+    ("lockstep speed-up, truth-fed", "x", lambda s: s["lockstep_truth"]["speed_up"]),
+)
+
+
+def report(before: dict[str, Any], after: dict[str, Any], revision: str) -> None:
+    outcomes = [f"{side[k]['outcome']}" for side in (before, after)
+                for k in ("realtime", "lockstep", "lockstep_truth")]
+    print(f"default room, real time with tiles unless said (before = {revision}; outcomes "
+          f"real time / lockstep / truth-fed: {' '.join(outcomes[:3])} -> "
+          f"{' '.join(outcomes[3:])})")
+    print(f"  {'figure':<32}{'before':>12}{'after':>12}{'ratio':>8}")
+    for label, unit, get in ROWS:
+        b, a = get(before), get(after)
+        ratio = f"{a / b:8.2f}" if b else f"{'n/a':>8}"
+        print(f"  {label:<32}{b:>10.3f}{unit:<2}{a:>10.3f}{unit:<2}{ratio}")
 
 
 def main() -> int:
-    setup = load_setup(SCENARIO)
-    with tempfile.TemporaryDirectory() as temp:
-        folder = Path(temp)
-        rt_tiles = realtime(setup, folder, tiles=True)
-        rt_truth = realtime(setup, folder, tiles=False)
-        ls_tiles = lockstep(setup, folder, tiles=True)
-        ls_truth = lockstep(setup, folder, tiles=False)
-    report("real time (ground station process only)", rt_tiles, rt_truth, (
-        ("tick compute p50", lambda f: f.compute_p50_ms, "ms"),
-        ("tick compute p99", lambda f: f.compute_p99_ms, "ms"),
-        ("localize a frame p50 (thread)", lambda f: f.locate_p50_ms, "ms"),
-        ("localize a frame p99 (thread)", lambda f: f.locate_p99_ms, "ms"),
-        ("latency p99 (capture->send)", lambda f: f.latency_p99_ms, "ms"),
-        ("tick lateness p99", lambda f: f.lateness_p99_ms, "ms"),
-        ("overruns per 1,000 ticks", lambda f: f.overruns_per_1000, ""),
-        ("CPU share of one core", lambda f: f.cpu_share, ""),
-    ))
-    print(f"  (tick budget 66.7 ms: compute p99 is {rt_tiles.compute_p99_ms / 66.667:.3f} of "
-          f"it with tiles; flights of {rt_tiles.wall_s:.1f} s and {rt_truth.wall_s:.1f} s)")
-    report("lockstep (emulator in process)", ls_tiles, ls_truth, (
-        ("speed-up vs real time", lambda f: f.sim_s / f.wall_s, "x"),
-        ("tick compute p50", lambda f: f.compute_p50_ms, "ms"),
-        ("tick compute p99", lambda f: f.compute_p99_ms, "ms"),
-        ("wall time of the flight", lambda f: f.wall_s, "s"),
-    ))
-    print(f"  ({ls_tiles.sim_s:.1f} simulated s each; in lockstep the tick reads the tiles "
-          "inline, so its compute includes them; the speed-up also pays for the emulator's "
-          "physics and camera rendering)")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", type=Path, help="tree with the packages to compare against")
+    parser.add_argument("--before-rev", default="8c5afa0", help="commit to compare against")
+    parser.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.worker:
+        sys.path.insert(0, str(args.worker))
+        print(json.dumps(measure(args.worker)))
+        return 0
+    with tempfile.TemporaryDirectory() as scratch:
+        before = run_side(args.before or revision_tree(args.before_rev, Path(scratch)))
+        after = run_side(ROOT)
+    report(before, after, args.before_rev if args.before is None else str(args.before))
     return 0
 
 

@@ -135,7 +135,9 @@ def _frame_costs(repeats: int) -> dict[str, float]:
         return median_s(every_pose, repeats) / len(poses)
 
     def render(i: int, pose: Pose) -> None:
-        clean.capture(i / 30, pose)
+        frame = clean.capture(i / 30, pose)
+        assert frame is not None
+        _ = frame.image  # a frame is rendered when its image is first read
 
     def render_jpeg(i: int, pose: Pose) -> None:
         frame = clean.capture(i / 30, pose)

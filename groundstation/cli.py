@@ -43,6 +43,9 @@ COMMANDS: dict[str, Command] = {
     "tune": Command("groundstation.commands.tune",
                     "margins, crossover and step response of each control loop on the "
                     "identified plant"),
+    "identify": Command("groundstation.commands.identify",
+                        "fit eq. (1)'s plant per axis to an excitation log: gain, time "
+                        "constant, dead time"),
     "fly": Command("groundstation.commands.fly",
                    "fly a scenario's mission: the in-process emulator by default, a MAVLink "
                    "vehicle or an AR.Drone 2.0"),
@@ -90,7 +93,15 @@ def _command_named(argv: Sequence[str]) -> list[str]:
     return [first] if first in COMMANDS else []
 
 
+# Small matrices and one frame at a time: BLAS and OpenMP worker threads only spin and compete
+# with the control loop (and with the other vehicles' processes on a small machine). Read by
+# numpy's BLAS when it loads, so set before any command imports it.
+SINGLE_THREADED = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    for name in SINGLE_THREADED:
+        os.environ.setdefault(name, "1")
     words = sys.argv[1:] if argv is None else list(argv)
     parser, modules = build_parser(_command_named(words))
     try:

@@ -55,7 +55,8 @@ class DroneLink(AsyncResource, Protocol):
         ...
 
     def frames(self) -> AsyncIterator[CameraFrame]:
-        """Decoded bottom-camera frames; broken frames are counted and skipped."""
+        """Bottom-camera frames, decoded by their first reader (`CameraFrame.image`); a
+        broken one is counted by the link and reads as None, or is skipped."""
         ...
 
     def ranges(self) -> AsyncIterator[RangeReading]:

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -110,19 +112,39 @@ class Telemetry:
     handed_over: bool = False
 
 
+Decode = Callable[[], "NDArray[np.uint8] | None"]
+"""Turns a frame's encoded bytes into its image; None for a broken frame (counted by it)."""
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class CameraFrame:
-    """One decoded bottom-camera image.
+    """One bottom-camera image, decoded when it is first looked at.
 
-    `image` is H x W x 3, uint8, BGR (OpenCV's order). `capture_time_s` is when the camera
-    took it and `receive_time_s` when the ground station had it, both on the ground station's
+    `pixels` is the image, or a `Decode` of its encoded bytes: a JPEG is decoded by the
+    first read of `image`, in that reader's thread (the localization worker's, not the event
+    loop), and only if someone reads it (frames overwritten unread cost nothing). The
+    result is kept. `image` is uint8, H x W grey or H x W x 3 BGR (OpenCV's order); None
+    when the frame was broken. `capture_time_s` is when the camera took it and
+    `receive_time_s` when the ground station had it, both on the ground station's
     monotonic clock; `sequence` counts frames of one stream (gaps are dropped frames).
     """
 
-    image: NDArray[np.uint8]
+    pixels: NDArray[np.uint8] | Decode
     capture_time_s: float
     receive_time_s: float
     sequence: int
+    _decoded: list[NDArray[np.uint8] | None] = field(default_factory=list, init=False,
+                                                     repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, init=False, repr=False)
+
+    @property
+    def image(self) -> NDArray[np.uint8] | None:
+        if not callable(self.pixels):
+            return self.pixels
+        with self._lock:  # two readers at once decode once
+            if not self._decoded:
+                self._decoded.append(self.pixels())
+            return self._decoded[0]
 
 
 @dataclass(frozen=True, slots=True)

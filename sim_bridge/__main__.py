@@ -24,6 +24,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+import cv2
+
 from groundstation.cli_args import OneLineParser, port_number, zenoh_endpoint
 from groundstation.errors import GroundstationError, InputError
 from groundstation.scenario import Scenario, load_scenario
@@ -268,4 +270,7 @@ def _final_score(
 
 
 if __name__ == "__main__":
+    # The emulator's process renders one small frame at a time: OpenCV's worker threads save
+    # it little and compete with every other process for the cores (many emulators on two).
+    cv2.setNumThreads(1)
     sys.exit(main())

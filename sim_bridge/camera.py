@@ -12,12 +12,18 @@ light meets a sensor:
 each switched on or off by its own table. A dropped frame (probability `rate`) is never
 rendered. Draws come from the camera's own random stream, so the camera never changes the
 trajectory.
+
+A frame is rendered when its image is first read, from the pose it was captured at: at 30 Hz
+the camera outruns a 15 Hz reader, and a frame overwritten unread costs no rendering. Only
+sensor noise draws from the stream per frame, so a noisy frame is rendered at capture: the
+draws stay in capture order, and a seed keeps giving the same images.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -32,17 +38,27 @@ from sim_bridge.config import CameraParams
 NO_EFFECTS = Imperfections()
 
 
-@dataclass(frozen=True, slots=True)
 class Frame:
-    """One grey frame (H x W, uint8) and its capture time on the vehicle clock."""
+    """One grey frame (H x W, uint8) and its capture time on the vehicle clock. `pixels` is
+    the image or what renders it: the first read of `image` renders, and the image is kept."""
 
-    t_s: float
-    index: int
-    image: np.ndarray
+    __slots__ = ("_pixels", "index", "t_s")
+
+    def __init__(self, t_s: float, index: int,
+                 pixels: np.ndarray | Callable[[], np.ndarray]) -> None:
+        self.t_s = t_s
+        self.index = index
+        self._pixels = pixels
+
+    @property
+    def image(self) -> np.ndarray:
+        if callable(self._pixels):  # two readers at once render the same pixels twice
+            self._pixels = self._pixels()
+        return self._pixels
 
 
 class BottomCamera:
-    """Renders frames on request; counts what it drops."""
+    """Captures frames on request; counts what it drops and what it renders."""
 
     def __init__(
         self,
@@ -57,6 +73,7 @@ class BottomCamera:
         self._rng = rng
         self.captured = 0
         self.dropped = 0
+        self.rendered = 0  # frames whose image was read (a captured frame is rendered lazily)
 
     def capture(self, t_s: float, pose: Pose) -> Frame | None:
         """The frame at t_s from `pose`, or None when this one is dropped."""
@@ -73,11 +90,17 @@ class BottomCamera:
             gain=gain,
             noise_sigma_grey=p.noise.std_grey if p.noise.enabled else 0.0,
         )
+        self.captured += 1
+        render = functools.partial(self._render, pose, effects)
+        # Noise draws from the stream: such a frame is rendered now, in capture order.
+        return Frame(t_s, index, render() if effects.noise_sigma_grey > 0 else render)
+
+    def _render(self, pose: Pose, effects: Imperfections) -> np.ndarray:
+        self.rendered += 1
         image = render_camera_view(pose, self.model, self.floor)
         if effects != NO_EFFECTS:  # degrade() of none is the identity, at ~0.25 ms a frame
             image = degrade(image, effects, self._rng)
-        self.captured += 1
-        return Frame(t_s, index, image)
+        return image
 
 
 def encode_jpeg(image: np.ndarray, quality: int) -> bytes:

@@ -7,24 +7,28 @@
 
 Frames are rendered at `frame_rate_hz` on the emulator's timeline (`next_due_s` / `pump`),
 only while someone watches. Each client holds the latest frame only: a slow reader skips
-frames (counted) and never makes the others or the emulator wait.
+frames (counted) and never makes the others or the emulator wait. HTTP is aiohttp's
+(`aiohttp.web`): an HTTP/1.1 client gets the stream in chunked transfer encoding, an
+HTTP/1.0 one as it is, up to the end of the connection. `close` ends every stream.
 """
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 from dataclasses import dataclass
+
+from aiohttp import web
 
 from sim_bridge.camera import encode_jpeg
 from sim_bridge.drone import SimDrone
 
 BOUNDARY = "frame"
 REQUEST_TIMEOUT_S = 5.0
-MAX_HEADER_LINES = 64
+SHUTDOWN_S = 1.0  # a stream still writing to a stuck reader is cut after this at `close`
 STREAM_PATH = "/stream.mjpg"
 SNAPSHOT_PATH = "/snapshot.jpg"
+NO_CACHE = {"Cache-Control": "no-cache, no-store", "Pragma": "no-cache"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,11 +37,14 @@ class EncodedFrame:
     index: int
     jpeg: bytes
 
-    def part_headers(self) -> bytes:
-        return (
-            f"Content-Type: image/jpeg\r\nContent-Length: {len(self.jpeg)}\r\n"
-            f"X-Timestamp: {self.t_s:.6f}\r\nX-Frame-Index: {self.index}\r\n"
-        ).encode("ascii")
+    def headers(self) -> dict[str, str]:
+        return {"Content-Type": "image/jpeg", "Content-Length": str(len(self.jpeg)),
+                "X-Timestamp": f"{self.t_s:.6f}", "X-Frame-Index": str(self.index)}
+
+    def part(self) -> bytes:
+        """One part of the multipart stream: delimiter, headers, the JPEG."""
+        head = "".join(f"{name}: {value}\r\n" for name, value in self.headers().items())
+        return f"--{BOUNDARY}\r\n{head}\r\n".encode("ascii") + self.jpeg + b"\r\n"
 
 
 class _Client:
@@ -64,8 +71,8 @@ class MjpegServer:
         self._period_s = 1.0 / self._camera.params.frame_rate_hz
         self._next_k = math.ceil(sim.time_s / self._period_s - 1e-9)
         self._clients: set[_Client] = set()
-        self._tasks: set[asyncio.Task[None]] = set()
-        self._server: asyncio.Server | None = None
+        self._runner: web.AppRunner | None = None
+        self._closing = False
         self.latest: EncodedFrame | None = None
         self.frames_encoded = 0
         self.bad_requests = 0
@@ -98,12 +105,21 @@ class MjpegServer:
 
     async def start(self, host: str, port: int) -> None:
         """Listen on host:port (0: any free port). OSError if the port is busy."""
-        self._server = await asyncio.start_server(self._serve, host, port)
+        app = web.Application()
+        app.router.add_route("*", "/{path:.*}", self._serve)
+        runner = web.AppRunner(app, access_log=None, shutdown_timeout=SHUTDOWN_S)
+        await runner.setup()
+        try:
+            await web.TCPSite(runner, host, port).start()
+        except BaseException:
+            await runner.cleanup()
+            raise
+        self._runner = runner
 
     @property
     def address(self) -> tuple[str, int]:
-        assert self._server is not None
-        host, port = self._server.sockets[0].getsockname()[:2]
+        assert self._runner is not None
+        host, port = self._runner.addresses[0][:2]
         return str(host), int(port)
 
     @property
@@ -121,97 +137,46 @@ class MjpegServer:
         return sum(c.skipped for c in self._clients)
 
     async def close(self) -> None:
-        if self._server is not None:
-            self._server.close()
-        for task in list(self._tasks):
-            task.cancel()
-        for task in list(self._tasks):
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-        if self._server is not None:
-            await self._server.wait_closed()
+        """End every stream (each at its next wake-up), then stop listening."""
+        self._closing = True
+        for client in self._clients:
+            client.ready.set()
+        if self._runner is not None:
+            await self._runner.cleanup()
+            self._runner = None
 
-    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        task = asyncio.current_task()
-        assert task is not None
-        self._tasks.add(task)
-        try:
-            path = await self._read_request(reader)
-            if path is None:
-                self.bad_requests += 1
-                await self._reply(writer, "400 Bad Request", b"bad request\n")
-            elif path == STREAM_PATH:
-                await self._stream(writer)
-            elif path == SNAPSHOT_PATH:
-                await self._snapshot(writer)
-            else:
-                await self._reply(writer, "404 Not Found", b"try " + STREAM_PATH.encode() + b"\n")
-        except (ConnectionError, TimeoutError):
-            pass  # the client went away or never finished its request
-        except asyncio.CancelledError:
-            # close() cancels the handlers; ending normally keeps asyncio's stream machinery
-            # from logging the cancellation as an error.
-            pass
-        finally:
-            self._tasks.discard(task)
-            writer.close()
-            with contextlib.suppress(ConnectionError):
-                await writer.wait_closed()
+    async def _serve(self, request: web.Request) -> web.StreamResponse:
+        if request.method != "GET":
+            self.bad_requests += 1
+            return web.Response(status=400, text="bad request\n")
+        if request.path == STREAM_PATH:
+            return await self._stream(request)
+        if request.path == SNAPSHOT_PATH:
+            return await self._snapshot()
+        return web.Response(status=404, text=f"try {STREAM_PATH}\n")
 
-    async def _read_request(self, reader: asyncio.StreamReader) -> str | None:
-        """The path of a `GET path HTTP/1.x` request, or None if it is anything else."""
-        async with asyncio.timeout(REQUEST_TIMEOUT_S):
-            try:
-                line = (await reader.readline()).decode("latin-1")
-                for _ in range(MAX_HEADER_LINES):
-                    header = await reader.readline()
-                    if header in (b"\r\n", b"\n", b""):
-                        break
-                else:
-                    return None
-            except (asyncio.LimitOverrunError, ValueError):
-                return None
-        parts = line.split()
-        if len(parts) != 3 or parts[0] != "GET" or not parts[2].startswith("HTTP/1."):
-            return None
-        return parts[1].split("?", 1)[0]
-
-    async def _reply(self, writer: asyncio.StreamWriter, status: str, body: bytes) -> None:
-        writer.write(
-            f"HTTP/1.1 {status}\r\nContent-Type: text/plain\r\nContent-Length: {len(body)}\r\n"
-            "Connection: close\r\n\r\n".encode("ascii")
-            + body
-        )
-        await writer.drain()
-
-    async def _stream(self, writer: asyncio.StreamWriter) -> None:
-        head = (
-            "HTTP/1.1 200 OK\r\n"
-            f"Content-Type: multipart/x-mixed-replace; boundary={BOUNDARY}\r\n"
-            "Cache-Control: no-cache, no-store\r\nPragma: no-cache\r\nConnection: close\r\n\r\n"
-        )
-        writer.write(head.encode("ascii"))
-        await writer.drain()
+    async def _stream(self, request: web.Request) -> web.StreamResponse:
+        response = web.StreamResponse(headers={
+            "Content-Type": f"multipart/x-mixed-replace; boundary={BOUNDARY}", **NO_CACHE})
+        response.force_close()
+        await response.prepare(request)
         client = _Client()
         self._clients.add(client)
         try:
-            while True:
+            while not self._closing:
                 await client.ready.wait()
                 client.ready.clear()
                 frame = client.latest
-                assert frame is not None
-                writer.write(
-                    f"--{BOUNDARY}\r\n".encode("ascii")
-                    + frame.part_headers()
-                    + b"\r\n"
-                    + frame.jpeg
-                    + b"\r\n"
-                )
-                await writer.drain()
+                if self._closing or frame is None:
+                    break
+                await response.write(frame.part())
+        except ConnectionError:
+            pass  # the client went away
         finally:
             self._clients.discard(client)
+        return response
 
-    async def _snapshot(self, writer: asyncio.StreamWriter) -> None:
+    async def _snapshot(self) -> web.Response:
         frame = self.latest
         if frame is None:  # nothing rendered yet: wait for the next frame
             client = _Client()
@@ -220,16 +185,12 @@ class MjpegServer:
                 async with asyncio.timeout(REQUEST_TIMEOUT_S):
                     await client.ready.wait()
             except TimeoutError:
-                await self._reply(writer, "503 Service Unavailable", b"no frame yet\n")
-                return
+                return web.Response(status=503, text="no frame yet\n")
             finally:
                 self._clients.discard(client)
             frame = client.latest
-        assert frame is not None
-        writer.write(
-            b"HTTP/1.1 200 OK\r\n"
-            + frame.part_headers()
-            + b"Connection: close\r\n\r\n"
-            + frame.jpeg
-        )
-        await writer.drain()
+            if frame is None:  # closing
+                return web.Response(status=503, text="closing\n")
+        headers = frame.headers()
+        del headers["Content-Length"]  # aiohttp sets it from the body
+        return web.Response(body=frame.jpeg, headers=headers)

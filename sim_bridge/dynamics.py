@@ -61,17 +61,19 @@ class QuadrotorDynamics:
         self._wind = (0.0, 0.0)
         self._roll_rad = self._pitch_rad = 0.0
         self._roll_rate = self._pitch_rate = 0.0
+        self._refresh_room_velocity()
 
     def step(self, command: Command, wind_x_mps: float, wind_y_mps: float) -> None:
         """Hold `command` for one period; the wind is a room-frame ground-velocity offset."""
         f0, l0 = self._f, self._l
-        vx0, vy0 = self._room_velocity(f0, l0, self.yaw_rad, self._wind)
+        vx0, vy0 = self._v_room
         self._f = f1 = self._forward.step(command.forward)
         self._l = l1 = self._left.step(command.left)
         self._z = self._altitude.step(command.up)
         self._psi = self._heading.step(command.yaw_ccw)
         self._wind = (wind_x_mps, wind_y_mps)
-        vx1, vy1 = self._room_velocity(f1, l1, self.yaw_rad, self._wind)
+        self._refresh_room_velocity()
+        vx1, vy1 = self._v_room
         self._x_m += 0.5 * (vx0 + vx1) * self.dt_s
         self._y_m += 0.5 * (vy0 + vy1) * self.dt_s
         if self._z < 0.0:  # the floor
@@ -92,6 +94,15 @@ class QuadrotorDynamics:
         self._yaw0_rad = yaw
         self._wind = (0.0, 0.0)
         self._roll_rad = self._pitch_rad = self._roll_rate = self._pitch_rate = 0.0
+        self._refresh_room_velocity()
+
+    def _refresh_room_velocity(self) -> None:
+        """The heading, its cosine and sine and the room-frame velocity, worked out once after
+        each change of heading, body velocity or wind (the next step starts from them)."""
+        self._yaw_rad = yaw = wrap_angle_rad(self._yaw0_rad + self._psi)
+        self._cos_sin = c, s = math.cos(yaw), math.sin(yaw)
+        wind_x, wind_y = self._wind
+        self._v_room = (c * self._f - s * self._l + wind_x, s * self._f + c * self._l + wind_y)
 
     @property
     def altitude_m(self) -> float:
@@ -103,14 +114,14 @@ class QuadrotorDynamics:
 
     @property
     def yaw_rad(self) -> float:
-        return wrap_angle_rad(self._yaw0_rad + self._psi)
+        return self._yaw_rad
 
     def state(self) -> KinematicState:
-        yaw = self.yaw_rad
+        yaw = self._yaw_rad
         f, left = self._f, self._l
-        vx, vy = self._room_velocity(f, left, yaw, self._wind)
+        vx, vy = self._v_room
         # Ground velocity seen from the body: the plant's own plus the wind, rotated back.
-        c, s = math.cos(yaw), math.sin(yaw)
+        c, s = self._cos_sin
         wx, wy = self._wind
         return KinematicState(
             pose=Pose(self._x_m, self._y_m, self.altitude_m, self._roll_rad, self._pitch_rad, yaw),
@@ -123,10 +134,3 @@ class QuadrotorDynamics:
             pitch_rate_radps=self._pitch_rate,
             yaw_rate_radps=self._heading.rate,
         )
-
-    @staticmethod
-    def _room_velocity(
-        forward: float, left: float, yaw: float, wind: tuple[float, float]
-    ) -> tuple[float, float]:
-        c, s = math.cos(yaw), math.sin(yaw)
-        return c * forward - s * left + wind[0], s * forward + c * left + wind[1]

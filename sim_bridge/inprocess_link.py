@@ -27,9 +27,6 @@ import math
 from types import TracebackType
 from typing import Self
 
-import cv2
-import numpy as np
-
 from groundstation.link.loopback import (
     LinkRequest,
     LoopbackLink,
@@ -47,7 +44,7 @@ from sim_bridge.mavlink.endpoint import UdpEndpoint, open_mavlink
 from sim_bridge.protocols import VideoStream
 from sim_bridge.runner import TIME_EPS_S, Runner
 
-SETTLE_YIELDS = 16  # event-loop rounds that let every woken task run before time moves on
+SETTLE_YIELDS = 16  # at most this many event-loop rounds let woken tasks run before time moves on
 WATCHER_DRAIN_FRAMES, WATCHER_DRAIN_PERIOD_S = 10, 0.02
 FLIGHT_STATE = {
     VehiclePhase.LANDED: FlightState.LANDED,
@@ -98,8 +95,7 @@ class LockstepTime:
 
     async def _advance_for_ever(self) -> None:
         while True:
-            for _ in range(SETTLE_YIELDS):
-                await asyncio.sleep(0)
+            await _settle()
             while self._sleepers and self._sleepers[0][2].done():  # cancelled sleepers
                 heapq.heappop(self._sleepers)
             next_s = min(self._sleepers[0][0] if self._sleepers else math.inf,
@@ -113,6 +109,18 @@ class LockstepTime:
                 future = heapq.heappop(self._sleepers)[2]
                 if not future.done():
                     future.set_result(None)
+
+
+async def _settle() -> None:
+    """Let every task that was woken run, and whatever they wake in turn: time moves on once
+    only this task is ready, or after `SETTLE_YIELDS` rounds (a task that never parks)."""
+    # CPython's loop keeps the callbacks due this round in `_ready`; another loop gets the
+    # full count of rounds.
+    ready = getattr(asyncio.get_running_loop(), "_ready", None)
+    for _ in range(SETTLE_YIELDS):
+        await asyncio.sleep(0)
+        if ready is not None and not ready:
+            return
 
 
 class _Periodic:
@@ -137,7 +145,7 @@ class SimVehicle:
     """The loopback pair's vehicle end, played by a `SimDrone` (a `Scheduled` for the Runner).
 
     Out: telemetry at the ATTITUDE rate of `[sim.mavlink]`, bottom-camera frames at the
-    camera's rate (grey rendered, handed over as BGR like a decoded JPEG), range sweeps at the
+    camera's rate (grey, rendered when first read), range sweeps at the
     OBSTACLE_DISTANCE rate, each stamped with the emulator's time. In: every command goes to
     the sticks, every item counts as the ground station's heartbeat (the vehicle's failsafes
     still run), take-off, land and emergency requests are answered like COMMAND_ACK.
@@ -164,8 +172,10 @@ class SimVehicle:
         if self._frames.take(t_s):
             frame = self.sim.capture_frame()
             if frame is not None:
-                image = np.asarray(cv2.cvtColor(frame.image, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
-                self.vehicle.publish_frame(CameraFrame(image, frame.t_s, t_s, frame.index))
+                # Grey, as the detector reads it, and rendered only if the ground station
+                # looks at it (a frame overwritten unread costs nothing).
+                self.vehicle.publish_frame(CameraFrame(lambda: frame.image, frame.t_s, t_s,
+                                                       frame.index))
                 self.frames_published += 1
         if self._ranges.take(t_s):
             sweep = self._sweep(t_s)

@@ -65,7 +65,8 @@ class RangeSensor:
         readings = np.clip(nearest, p.min_range_m, self._range_m)
         return RangeScan(
             bearings_rad=self._bearings,
-            distances_m=tuple(float(d) if s else None for d, s in zip(readings, seen, strict=True)),
+            distances_m=tuple(d if s else None
+                              for d, s in zip(readings.tolist(), seen.tolist(), strict=True)),
             sector_width_rad=self._width,
             min_range_m=p.min_range_m,
             max_range_m=self._range_m,

@@ -51,9 +51,10 @@ class World:
         self.room = room
         self.obstacles = obstacles
         self.known = known
-        self._boxes = np.array(
-            [(b.x_min_m, b.y_min_m, b.x_max_m, b.y_max_m) for b in obstacles], dtype=float
-        ).reshape(-1, 4)
+        # The slabs of `ray_distances_m`: every box's and the room's x, then the same in y.
+        xs = [*((b.x_min_m, b.x_max_m) for b in obstacles), (room.x_min_m, room.x_max_m)]
+        ys = [*((b.y_min_m, b.y_max_m) for b in obstacles), (room.y_min_m, room.y_max_m)]
+        self._slab_lo, self._slab_hi = np.array(xs + ys, dtype=float).T
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> World:
@@ -78,38 +79,40 @@ class World:
     ) -> np.ndarray:
         """Distance along each ray (room bearings, radians) to the first face; inf for none.
 
-        Slab method, all rays against all boxes at once. A ray starting inside an obstacle
-        hits it at 0; so does every ray from outside the room when `walls` is set.
+        Slab method, all rays against all boxes and the room at once, both axes in one pass
+        (columns: the boxes' x slabs, the room's, the boxes' y slabs, the room's). A ray
+        starting inside an obstacle hits it at 0; so does every ray from outside the room when
+        `walls` is set.
         """
+        n = len(self.obstacles)
         dx, dy = np.cos(bearings_rad), np.sin(bearings_rad)
+        origin = np.repeat((x_m, y_m), n + 1)
+        direction = np.repeat(np.column_stack((dx, dy)), n + 1, axis=1)
+        near, far = _slab(origin, direction, self._slab_lo, self._slab_hi)
         best = np.full(dx.shape, np.inf)
-        if self._boxes.size:
-            near_x, far_x = _slab(x_m, dx, self._boxes[:, 0], self._boxes[:, 2])
-            near_y, far_y = _slab(y_m, dy, self._boxes[:, 1], self._boxes[:, 3])
-            near = np.maximum(np.maximum(near_x, near_y), 0.0)
-            far = np.minimum(far_x, far_y)
-            best = np.where(near <= far, near, np.inf).min(axis=1)
+        if n:
+            near_boxes = np.maximum(np.maximum(near[:, :n], near[:, n + 1 : 2 * n + 1]), 0.0)
+            far_boxes = np.minimum(far[:, :n], far[:, n + 1 : 2 * n + 1])
+            best = np.where(near_boxes <= far_boxes, near_boxes, np.inf).min(axis=1)
         if walls:
             r = self.room
             inside = r.x_min_m <= x_m <= r.x_max_m and r.y_min_m <= y_m <= r.y_max_m
             if not inside:
                 return np.zeros(dx.shape)
-            _, exit_x = _slab(x_m, dx, np.array([r.x_min_m]), np.array([r.x_max_m]))
-            _, exit_y = _slab(y_m, dy, np.array([r.y_min_m]), np.array([r.y_max_m]))
-            best = np.minimum(best, np.minimum(exit_x, exit_y)[:, 0])
+            best = np.minimum(best, np.minimum(far[:, n], far[:, 2 * n + 1]))
         return best
 
 
 def _slab(
-    origin: float, direction: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    origin: np.ndarray, direction: np.ndarray, lo: np.ndarray, hi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Entry and exit ray parameters (rays x boxes) of the slabs lo <= p <= hi on one axis."""
-    d = direction[:, None]
-    parallel = np.abs(d) < 1e-12
+    """Entry and exit ray parameters (rays x slabs) of the slabs lo <= p <= hi, each slab
+    (column) on its own axis: `origin`, `lo`, `hi` per slab, `direction` per ray and slab."""
+    parallel = np.abs(direction) < 1e-12
     with np.errstate(divide="ignore", invalid="ignore"):
-        t0 = (lo[None, :] - origin) / d
-        t1 = (hi[None, :] - origin) / d
-    inside = (lo[None, :] <= origin) & (origin <= hi[None, :])
+        t0 = (lo - origin) / direction
+        t1 = (hi - origin) / direction
+    inside = (lo <= origin) & (origin <= hi)
     near = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
     far = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
     return near, far

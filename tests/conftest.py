@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
+from groundstation.cli import SINGLE_THREADED
 from tests.support.paths import CONFIGS
+
+# As `groundstation` runs (groundstation.cli): BLAS threads only slow tiny matrices down.
+# Before any test imports numpy (neither pytest nor these imports do).
+for _name in SINGLE_THREADED:
+    os.environ.setdefault(_name, "1")
 
 
 @pytest.fixture(autouse=True)

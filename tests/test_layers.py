@@ -38,6 +38,7 @@ LAYERS: dict[str, int] = {
     "groundstation.localization": CORES,
     "groundstation.planning": CORES,
     "groundstation.control": CORES,
+    "groundstation.identification": CORES,  # eq. (1) fitted to an excitation log, and its codec
     "groundstation.scenario": CORES,  # a value, but made of planning's points and parameters
     # The link codecs: bytes <-> values, pure (what the emulator shares with the adapters).
     "groundstation.link.mavlink.codec": CORES,

@@ -79,9 +79,13 @@ ALL_STATES = f"{KEY_ROOT}/*/state"
 """Subscribe here to hear every vehicle's state."""
 
 
+# One encoder for every payload (json.dumps would build one a call); payloads hold no cycles.
+_to_json = json.JSONEncoder(allow_nan=False, separators=(",", ":"), check_circular=False).encode
+
+
 def to_json(payload: JsonObject) -> bytes:
     """Compact UTF-8 JSON; raises ValueError for a NaN or Inf that slipped past a builder."""
-    return json.dumps(payload, allow_nan=False, separators=(",", ":")).encode()
+    return _to_json(payload).encode()
 
 
 def _num(value: float | None, digits: int = 4) -> float | None:

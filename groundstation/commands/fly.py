@@ -115,6 +115,11 @@ def run(args: argparse.Namespace) -> int:
     if args.seed is not None and (args.seed < 0 or uri != SIM_URI):
         raise InputError("--seed takes a non-negative number and applies to sim:// only")
     setup = load_setup(scenario_path(args.scenario), args.config)
+    import cv2  # here, not at the top: `fly --help` stays light
+
+    # One frame at a time in one worker: OpenCV's own threads would only compete with the
+    # tick (and, in lockstep, with the emulator's rendering).
+    cv2.setNumThreads(1)
     if args.view and args.no_zenoh:
         raise InputError("--view draws what the zenoh bus carries: drop --no-zenoh")
     bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen)
@@ -316,12 +321,14 @@ async def _start_view(stack: contextlib.AsyncExitStack, setup: FlightSetup, bus:
                       port: int) -> None:
     """The live page beside the flight, on a client session of its own to the bus."""
     from groundstation.bus import credential
-    from groundstation.view.server import ViewServer, room_payload  # aiohttp: when asked for
+    from groundstation.view.bus_source import BusSource  # aiohttp and the bus: when asked for
+    from groundstation.view.server import ViewServer, room_payload
 
     key = credential.load_or_create_key(credential.key_path(bus.operator_key_file))
+    source = BusSource(connect=bus.listen, operator_key=key,
+                       zenoh_config_file=bus.zenoh_config_file)
     view = await stack.enter_async_context(ViewServer(
-        room_payload(setup), connect=bus.listen, operator_key=key, port=port,
-        zenoh_config_file=bus.zenoh_config_file))
+        room_payload(setup.scenario, setup.localization.pattern), source, port=port))
     print(f"view: {view.url}", file=sys.stderr, flush=True)
 
 

@@ -41,12 +41,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from groundstation.commands.fly import scenario_path
     from groundstation.runtime.setup import load_setup
+    from groundstation.view.bus_source import BusSource
     from groundstation.view.server import ViewServer, room_payload
 
     setup = load_setup(scenario_path(args.scenario), args.config)
     key = credential.load_or_create_key(args.key or credential.default_key_path())
-    server = ViewServer(room_payload(setup), connect=args.connect or [], operator_key=key,
-                        port=args.port, zenoh_config_file=args.zenoh_config)
+    source = BusSource(connect=args.connect or [], operator_key=key,
+                       zenoh_config_file=args.zenoh_config)
+    server = ViewServer(room_payload(setup.scenario, setup.localization.pattern), source,
+                        port=args.port)
 
     async def serve() -> None:
         async with server:

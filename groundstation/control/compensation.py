@@ -20,11 +20,14 @@ lambda next + (1 - lambda) foot, a point between the next waypoint and the path 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from groundstation.config import require
+
+Xy = Sequence[float] | np.ndarray  # a point or a vector (x, y)
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,15 +62,16 @@ def blend_weight(path_error_m: float, params: CompensationParams) -> float:
 
 
 def foot_on_segment(
-    point_xy: np.ndarray, start_xy: np.ndarray, end_xy: np.ndarray
-) -> tuple[np.ndarray, float]:
-    """The nearest point of segment start -> end to `point_xy`, and its fraction along it."""
-    chord = end_xy - start_xy
-    length_sq = float(chord @ chord)
+    px: float, py: float, start_xy: tuple[float, float], end_xy: tuple[float, float]
+) -> tuple[float, float, float]:
+    """The nearest point (x, y) of segment start -> end to (px, py), and its fraction along it."""
+    (ax, ay), (bx, by) = start_xy, end_xy
+    cx, cy = bx - ax, by - ay
+    length_sq = cx * cx + cy * cy
     if length_sq == 0.0:
-        return start_xy.copy(), 0.0
-    fraction = min(max(float((point_xy - start_xy) @ chord) / length_sq, 0.0), 1.0)
-    return start_xy + fraction * chord, fraction
+        return ax, ay, 0.0
+    fraction = min(max(((px - ax) * cx + (py - ay) * cy) / length_sq, 0.0), 1.0)
+    return ax + fraction * cx, ay + fraction * cy, fraction
 
 
 def compensate(
@@ -77,30 +81,31 @@ def compensate(
     params: CompensationParams,
 ) -> Compensation:
     """Eq. (7) for the drone at `position_xy_m` between two waypoints."""
-    p = np.asarray(position_xy_m, dtype=float)
-    nxt = np.asarray(next_xy_m, dtype=float)
-    foot, _ = foot_on_segment(p, np.asarray(previous_xy_m, dtype=float), nxt)
-    return compensate_towards(p, foot, nxt, params)
+    p, nxt = _pair(position_xy_m), _pair(next_xy_m)
+    fx, fy, _ = foot_on_segment(*p, _pair(previous_xy_m), nxt)
+    return compensate_towards(p, (fx, fy), nxt, params)
 
 
 def compensate_towards(
-    position_xy: np.ndarray, foot_xy: np.ndarray, target_xy: np.ndarray, params: CompensationParams
+    position_xy: Xy, foot_xy: Xy, target_xy: Xy, params: CompensationParams
 ) -> Compensation:
     """Eq. (7) from a path foot already found; `target_xy` is where Target_WP points."""
-    to_target = target_xy - position_xy
-    to_path = foot_xy - position_xy
-    error = math.hypot(float(to_path[0]), float(to_path[1]))
+    (px, py), (fx, fy), (tx, ty) = _pair(position_xy), _pair(foot_xy), _pair(target_xy)
+    to_target = (tx - px, ty - py)
+    to_path = (fx - px, fy - py)
+    error = math.hypot(*to_path)
     weight = blend_weight(error, params)
-    tar = weight * to_target + (1.0 - weight) * to_path
+    rest = 1.0 - weight
     return Compensation(
-        foot_xy_m=_pair(foot_xy),
+        foot_xy_m=(fx, fy),
         path_error_m=error,
         weight=weight,
-        target_wp_xy_m=_pair(to_target),
-        target_pathline_xy_m=_pair(to_path),
-        target_xy_m=_pair(tar),
+        target_wp_xy_m=to_target,
+        target_pathline_xy_m=to_path,
+        target_xy_m=(weight * to_target[0] + rest * to_path[0],
+                     weight * to_target[1] + rest * to_path[1]),
     )
 
 
-def _pair(v: np.ndarray) -> tuple[float, float]:
+def _pair(v: Xy) -> tuple[float, float]:
     return float(v[0]), float(v[1])

@@ -167,9 +167,9 @@ class PathFollower:
         p = np.array(position_xy_m, dtype=float)
         v = np.array(velocity_xy_mps, dtype=float)
         self._track_yaw(yaw_rad, yaw_rate_rad_s)
-        plausible = (np.abs(p) <= MAX_ABS_POSITION_M).all() and (
-            np.abs(v) <= MAX_ABS_SPEED_MPS
-        ).all()
+        (px, py), (vx, vy) = position_xy_m, velocity_xy_mps
+        plausible = (abs(px) <= MAX_ABS_POSITION_M and abs(py) <= MAX_ABS_POSITION_M
+                     and abs(vx) <= MAX_ABS_SPEED_MPS and abs(vy) <= MAX_ABS_SPEED_MPS)
         if not (math.isfinite(yaw_rad) and plausible):
             return self._blind(up, yaw_rad, yaw_rate_rad_s)
         if self._held_yaw_rad is None:

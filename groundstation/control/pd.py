@@ -94,9 +94,10 @@ class DiscretePd:
         Give `measured_rate` when the rate is measured (velocity telemetry); otherwise the
         rate is differentiated from successive `measurement`s (zero on the first tick).
         """
-        values = [error, reference_rate, feedforward]
-        values += [v for v in (measurement, measured_rate) if v is not None]
-        if not all(math.isfinite(v) for v in values):
+        finite = math.isfinite
+        if not (finite(error) and finite(reference_rate) and finite(feedforward)
+                and (measurement is None or finite(measurement))
+                and (measured_rate is None or finite(measured_rate))):
             self.reset()
             return 0.0
         rate = self._measured_rate(measurement, measured_rate)

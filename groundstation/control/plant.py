@@ -133,6 +133,11 @@ class DiscretePlant:
         self._gamma0 = gamma0
         self._gamma1 = phi_rest @ int_tau
         self._x = np.zeros(a.shape[0])
+        # One state and a delay (the velocity axes): `step` does the arrays' operations on
+        # floats, in their order, several times faster (the emulator steps at 200 Hz).
+        self._floats = ((float(self._phi[0, 0]), float(self._gamma1[0]),
+                         float(self._gamma0[0]), float(self._c[0]))
+                        if a.shape[0] == 1 and self._d > 0 else None)
         # After step k appends u[k]: _inputs[0] is u[k-d] and _inputs[1] is u[k-d+1].
         self._inputs: deque[float] = deque([0.0] * (self._d + 1), maxlen=self._d + 1)
 
@@ -185,6 +190,13 @@ class DiscretePlant:
     def step(self, u: float) -> float:
         """Apply input u[k] over [kT, (k+1)T) and return y[k+1]. A non-finite u counts as 0."""
         u = u if math.isfinite(u) else 0.0
+        if self._floats is not None:
+            phi, gamma1, gamma0, c = self._floats
+            self._inputs.append(u)
+            # 0.0 + ...: a matrix product's sum starts at +0.0 (so -0.0 becomes 0.0).
+            x = 0.0 + phi * float(self._x[0]) + gamma1 * self._inputs[0] + gamma0 * self._inputs[1]
+            self._x[0] = x
+            return 0.0 + c * x
         if self._d == 0:
             self._x = self._phi @ self._x + (self._gamma0 + self._gamma1) * u
         else:

@@ -6,6 +6,7 @@ direction. A one-point path has length 0 and no direction.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -38,14 +39,24 @@ class Polyline:
         self.segment_lengths_m: np.ndarray = np.hypot(chords[:, 0], chords[:, 1])
         self.arc_m: np.ndarray = np.concatenate([[0.0], np.cumsum(self.segment_lengths_m)])
         self.directions: np.ndarray = chords / np.maximum(self.segment_lengths_m, 1e-300)[:, None]
+        # The same numbers as Python floats: a tick's queries touch a few segments, and
+        # numpy's per-call overhead on two-element arrays is most of their cost.
+        self._arcs: list[float] = self.arc_m.tolist()
+        self._vertices_xy: list[tuple[float, float]] = [(x, y) for x, y in self.vertices.tolist()]
+        self._directions_xy: list[tuple[float, float]] = [
+            (x, y) for x, y in self.directions.tolist()]
+        self._length_m: float = self._arcs[-1]
+        self._segments = len(self.segment_lengths_m)
+        # `_xy_at` of each vertex's arc length, as the inner segments of `project` need it.
+        self._at_vertices_xy = [self._xy_at(a) for a in self._arcs]
 
     @property
     def length_m(self) -> float:
-        return float(self.arc_m[-1])
+        return self._length_m
 
     @property
     def segment_count(self) -> int:
-        return len(self.segment_lengths_m)
+        return self._segments
 
     @property
     def goal_xy(self) -> np.ndarray:
@@ -54,20 +65,32 @@ class Polyline:
 
     def segment_at(self, arc_m: float) -> int:
         """The segment holding arc length `arc_m` (a vertex belongs to the segment it starts)."""
-        if self.segment_count == 0:
+        if self._segments == 0:
             return 0
-        index = int(np.searchsorted(self.arc_m, arc_m, side="right")) - 1
-        return min(max(index, 0), self.segment_count - 1)
+        index = bisect.bisect_right(self._arcs, arc_m) - 1
+        return min(max(index, 0), self._segments - 1)
 
     def point_at(self, arc_m: float) -> np.ndarray:
         """The point at arc length `arc_m`, clamped to the path."""
-        if self.segment_count == 0:
-            only: np.ndarray = self.vertices[0].copy()
-            return only
-        s = min(max(arc_m, 0.0), self.length_m)
+        return np.array(self._xy_at(arc_m))
+
+    def points_at(self, arcs_m: np.ndarray) -> np.ndarray:
+        """`point_at` of each of `arcs_m` (N x 2)."""
+        arcs = np.asarray(arcs_m, dtype=float).reshape(-1)
+        if self._segments == 0:
+            return np.repeat(self.vertices[:1], len(arcs), axis=0)
+        s = np.minimum(np.maximum(arcs, 0.0), self._length_m)
+        i = np.clip(np.searchsorted(self.arc_m, s, side="right") - 1, 0, self._segments - 1)
+        points: np.ndarray = self.vertices[i] + (s - self.arc_m[i])[:, None] * self.directions[i]
+        return points
+
+    def _xy_at(self, arc_m: float) -> tuple[float, float]:
+        if self._segments == 0:
+            return self._vertices_xy[0]
+        s = min(max(arc_m, 0.0), self._length_m)
         i = self.segment_at(s)
-        point: np.ndarray = self.vertices[i] + (s - self.arc_m[i]) * self.directions[i]
-        return point
+        (x, y), (dx, dy), along = self._vertices_xy[i], self._directions_xy[i], s - self._arcs[i]
+        return x + along * dx, y + along * dy
 
     def direction_at(self, arc_m: float) -> np.ndarray:
         """The unit tangent at `arc_m` (that of the last segment at the goal); zero if none."""
@@ -78,20 +101,28 @@ class Polyline:
 
     def project(self, point_xy: np.ndarray, arc_from_m: float, arc_to_m: float) -> Projection:
         """The nearest point of the path to `point_xy` among arc lengths [arc_from, arc_to]."""
-        if self.segment_count == 0:
+        if self._segments == 0:
             foot = self.vertices[0].copy()
             return Projection(0.0, foot, float(np.hypot(*(point_xy - foot))), 0)
-        lo = min(max(arc_from_m, 0.0), self.length_m)
-        hi = min(max(arc_to_m, lo), self.length_m)
-        best: Projection | None = None
-        for i in range(self.segment_at(lo), self.segment_at(hi) + 1):
-            arc_lo, arc_hi = max(lo, float(self.arc_m[i])), min(hi, float(self.arc_m[i + 1]))
-            foot, fraction = foot_on_segment(point_xy, self.point_at(arc_lo), self.point_at(arc_hi))
-            distance = float(np.hypot(*(point_xy - foot)))
-            if best is None or distance < best.distance_m:
-                best = Projection(arc_lo + fraction * (arc_hi - arc_lo), foot, distance, i)
-        assert best is not None
-        return best
+        lo = min(max(arc_from_m, 0.0), self._length_m)
+        hi = min(max(arc_to_m, lo), self._length_m)
+        px, py = float(point_xy[0]), float(point_xy[1])
+        first = self.segment_at(lo)
+        candidates = []  # (arc, foot) on each segment of the window
+        arcs, at_vertices = self._arcs, self._at_vertices_xy
+        for i in range(first, self.segment_at(hi) + 1):
+            arc_lo, arc_hi = max(lo, arcs[i]), min(hi, arcs[i + 1])
+            start = at_vertices[i] if arc_lo == arcs[i] else self._xy_at(arc_lo)
+            end = at_vertices[i + 1] if arc_hi == arcs[i + 1] else self._xy_at(arc_hi)
+            fx, fy, fraction = foot_on_segment(px, py, start, end)
+            candidates.append((arc_lo + fraction * (arc_hi - arc_lo), fx, fy))
+        # One numpy hypot over the window: it rounds unlike math.hypot, and the distances
+        # (and which segment is nearest) are those the follower was tuned and tested with.
+        _, feet_x, feet_y = zip(*candidates, strict=True)
+        distances = np.hypot(px - np.array(feet_x), py - np.array(feet_y))
+        best = int(np.argmin(distances))  # the first of equals, as a strict < scan
+        arc, fx, fy = candidates[best]
+        return Projection(arc, np.array((fx, fy)), float(distances[best]), first + best)
 
     def project_earliest(self, point_xy: np.ndarray, slack_m: float) -> Projection:
         """The nearest point on the earliest segment that comes within `slack_m` of the

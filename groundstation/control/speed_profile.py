@@ -29,6 +29,7 @@ c is sampled along the path (`Clearance`, from the flight core's map); between s
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -98,15 +99,20 @@ class SpeedProfile:
         self._clear_arc_m = np.array(clearance.arc_m if clearance else (), dtype=float)
         self._clear_m = np.array(clearance.clearance_m if clearance else (), dtype=float)
         stops = list(np.maximum(self._clear_m, 0.0) / stopping_time_s)
-        self._arc_m = np.array([*arcs, *self._clear_arc_m, path.length_m])
-        self._speed_sq = np.square(np.array([*speeds, *stops, 0.0]))
+        arc_m = np.array([*arcs, *self._clear_arc_m, path.length_m])
+        speed_sq = np.square(np.array([*speeds, *stops, 0.0]))
+        # In order of arc length, so the points ahead of `limit_at`'s are one slice.
+        order = np.argsort(arc_m, kind="stable")
+        self._arc_m, self._speed_sq = arc_m[order], speed_sq[order]
+        self._arcs: list[float] = self._arc_m.tolist()
 
     def limit_at(self, arc_m: float) -> float:
         """v_max at arc length `arc_m` [m/s]."""
-        ahead = self._arc_m >= arc_m
-        if not ahead.any():
+        first = bisect.bisect_left(self._arcs, arc_m)  # the first point with arc >= arc_m
+        if first == len(self._arcs) or math.isnan(arc_m):
             return 0.0
-        room = self._speed_sq[ahead] + 2.0 * self.acceleration_mps2 * (self._arc_m[ahead] - arc_m)
+        room = self._speed_sq[first:] + 2.0 * self.acceleration_mps2 * (
+            self._arc_m[first:] - arc_m)
         return min(self.cruise_speed_mps, math.sqrt(float(room.min())),
                    self.stop_limit_at(arc_m))
 

@@ -18,19 +18,39 @@ dead time is a Padé approximant of `pade_order`. The figures:
 
 `frequency_sweep.py` checks the margins against the exact delay; `sampled_loop.py` against the
 discrete loop itself.
+
+`design_pd` goes the other way, as FRTool's designer does: given a target phase margin and
+gain crossover, it finds the K and T_d of eq. (8)'s form K (T_d s + 1) (the filter, limits
+and rate limit kept as configured) that meet both on the chosen view of the loop, "sampled"
+(the loop as built, `sampled_loop.py`: hold, filter and dead time exact) or "continuous"
+(the paper's FRTool view: the plant's dead time exact, no hold, no filter). The phase of L at
+w_c does not depend on K and grows with T_d (the lead atan((T_f + T_d) w) - atan(T_f w)),
+so T_d is the root of one scalar equation (`scipy.optimize.brentq`), and K then makes
+|L(j w_c)| = 1.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import control
 import numpy as np
+import scipy.optimize
 
+from groundstation.control.frequency_sweep import (
+    Margins,
+    exact_delay_loop,
+    margins_from_response,
+    sweep_grid,
+)
 from groundstation.control.params import ControlParams
 from groundstation.control.pd import PdGains
 from groundstation.control.plant import AXES, Axis, AxisPlant, PlantParams, position_plant
+from groundstation.control.sampled_loop import sampled_loop_response
+from groundstation.errors import InputError
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,3 +140,63 @@ def analyse(params: ControlParams, plant_params: PlantParams) -> dict[Axis, Loop
         delay = loop_delay_s(plant, params.loop_period_s)
         figures[axis] = analyse_loop(plant, params.pd(axis), delay, params.pade_order)
     return figures
+
+
+DesignView = Literal["sampled", "continuous"]
+_MOST_DERIVATIVE_RADIANS = 100.0  # T_d w_c beyond this adds under 0.6 deg of lead
+
+
+@dataclass(frozen=True, slots=True)
+class PdDesign:
+    """The gains `design_pd` chose, and the margins of their loop in the design's view."""
+
+    gains: PdGains
+    margins: Margins
+
+
+def design_loop_response(plant: AxisPlant, gains: PdGains, loop_period_s: float,
+                         view: DesignView, omega_rad_s: np.ndarray) -> np.ndarray:
+    """L of `gains` on `plant` (its dead time the whole loop's, latency included) in `view`."""
+    if view == "sampled":
+        return sampled_loop_response(plant, gains, loop_period_s, omega_rad_s)
+    unfiltered = dataclasses.replace(gains, derivative_filter_s=0.0)
+    return exact_delay_loop(plant, unfiltered, plant.delay_s, omega_rad_s)
+
+
+def design_pd(plant: AxisPlant, base: PdGains, phase_margin_deg: float,
+              crossover_rad_s: float, loop_period_s: float, view: DesignView) -> PdDesign:
+    """K and T_d for `phase_margin_deg` at `crossover_rad_s`; an `InputError` if no PD of
+    this form reaches them. A loop with the margin to spare already at T_d = 0 gets T_d = 0
+    (a PD cannot take phase away): its margin is then the larger one reported."""
+    nyquist = math.pi / loop_period_s
+    if view == "sampled" and crossover_rad_s > 0.5 * nyquist:
+        raise InputError(f"crossover {crossover_rad_s:g} rad/s: above half the Nyquist "
+                         f"frequency ({0.5 * nyquist:.3g} rad/s) of the {loop_period_s:.4g} s "
+                         f"loop")
+    # From well below the crossover, so the unwrapped phase at the crossover is the true one.
+    omega = np.geomspace(crossover_rad_s / 1000.0, crossover_rad_s, 400)
+
+    def unit(derivative_time_s: float) -> PdGains:
+        return dataclasses.replace(base, gain=1.0, derivative_time_s=derivative_time_s)
+
+    def shortfall_deg(derivative_time_s: float) -> float:
+        loop = design_loop_response(plant, unit(derivative_time_s), loop_period_s, view, omega)
+        return 180.0 + math.degrees(float(np.unwrap(np.angle(loop))[-1])) - phase_margin_deg
+
+    most = _MOST_DERIVATIVE_RADIANS / crossover_rad_s
+    if shortfall_deg(most) < 0.0:
+        raise InputError(
+            f"phase margin {phase_margin_deg:g} deg at {crossover_rad_s:g} rad/s: a PD "
+            f"K (T_d s + 1) reaches at most {phase_margin_deg + shortfall_deg(most):.1f} deg "
+            f"there on this plant; ask less margin or a lower crossover")
+    derivative_time = (0.0 if shortfall_deg(0.0) >= 0.0 else
+                       float(scipy.optimize.brentq(shortfall_deg, 0.0, most, xtol=1e-7)))
+    at_crossover = design_loop_response(plant, unit(derivative_time), loop_period_s, view,
+                                        np.array([crossover_rad_s]))
+    gains = dataclasses.replace(base, gain=1.0 / float(np.abs(at_crossover[0])),
+                                derivative_time_s=derivative_time)
+    grid = (sweep_grid(crossover_rad_s / 100.0, 0.999 * nyquist, 4001) if view == "sampled"
+            else sweep_grid(crossover_rad_s / 100.0, crossover_rad_s * 100.0, 4001))
+    margins = margins_from_response(
+        grid, design_loop_response(plant, gains, loop_period_s, view, grid))
+    return PdDesign(gains, margins)

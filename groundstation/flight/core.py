@@ -39,8 +39,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from itertools import pairwise
 
-import numpy as np
-
 from groundstation.control.follower import FollowerStatus, PathFollower
 from groundstation.control.params import ControlParams
 from groundstation.control.path import WaypointPath
@@ -241,7 +239,7 @@ class FlightCore:
         for sample in inputs.telemetry:
             values = (sample.time_s, sample.roll_rad, sample.pitch_rad, sample.yaw_rad,
                       sample.altitude_m, sample.vx_body_mps, sample.vy_body_mps, sample.vz_mps)
-            if not all(math.isfinite(v) for v in values):
+            if not all(map(math.isfinite, values)):
                 self.counters.telemetry_rejected += 1
                 continue
             self.counters.telemetry_used += 1
@@ -636,8 +634,8 @@ class FlightCore:
         """The room to stop along `waypoints`, from the map as it is now."""
         line = Polyline(waypoints)
         arcs = sample_arcs_m(line, CLEARANCE_SPACING_M)
-        points = np.array([line.point_at(float(a)) for a in arcs]).reshape(-1, 2)
-        room = self.navigator.body_clearance_m(points, self.control.follower.body_radius_m)
+        room = self.navigator.body_clearance_m(line.points_at(arcs),
+                                               self.control.follower.body_radius_m)
         return Clearance(tuple(float(a) for a in arcs), tuple(float(c) for c in room))
 
     def _no_path(self, now: float, why: str) -> None:

@@ -3,8 +3,8 @@
 The navigator knows the room and its known obstacles (red), accumulates the obstacles the
 range sensor finds (`ObstacleMap`: black, then orange once sensed) and designs paths with the
 planner (`plan_path`, MPFM with the global layer by default). A sensed obstacle that enters
-the remaining path's inflated corridor (closer than the safety margin, `path_blocked`) makes
-the path obsolete: the mission re-plans from where the drone is. Every path is kept with its
+the remaining path's inflated corridor (closer than the safety margin, `path_blocked_by_any`)
+makes the path obsolete: the mission re-plans from where the drone is. Every path is kept with its
 revision, reason and time, for the bus, the log and the flight plot; how long the planner
 took is read with the `plan_timer` given (none by default: the navigator reads no clock).
 """
@@ -23,7 +23,7 @@ from groundstation.planning.geometry import BoxLike, Point
 from groundstation.planning.obstacle_model import Workspace
 from groundstation.planning.params import PlannerParams
 from groundstation.planning.planner import PlanResult, plan_path
-from groundstation.planning.replanning import path_blocked
+from groundstation.planning.replanning import path_blocked_by_any
 from groundstation.scenario import Room, Scenario
 from groundstation.types import RangeReading
 
@@ -125,7 +125,7 @@ class Navigator:
             return False
         remaining = current.waypoints[max(0, from_waypoint):]
         margin = self.planner.safety_margin_m
-        return any(path_blocked(remaining, box, margin) for box in self.sensed)
+        return path_blocked_by_any(remaining, self.sensed, margin)
 
     def plan(self, start: Point, time_s: float, reason: PathReason) -> DesignedPath | None:
         """Design a path from `start` to the goal around every obstacle known now; None (and

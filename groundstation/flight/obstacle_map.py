@@ -77,13 +77,15 @@ class ObstacleMap:
         Returns True when the set of occupied cells grew (a re-plan may be needed).
         """
         grew = False
+        placed = []  # the hits in the room frame
         for bearing_rad, distance_m in hits:
             if not all(math.isfinite(v) for v in (x_m, y_m, yaw_rad, bearing_rad, distance_m)):
                 self.ignored += 1
                 continue
-            hx = x_m + distance_m * math.cos(yaw_rad + bearing_rad)
-            hy = y_m + distance_m * math.sin(yaw_rad + bearing_rad)
-            if self._is_known(hx, hy):
+            placed.append((x_m + distance_m * math.cos(yaw_rad + bearing_rad),
+                           y_m + distance_m * math.sin(yaw_rad + bearing_rad)))
+        for (hx, hy), known in zip(placed, self._known(placed), strict=True):
+            if known:
                 self.ignored += 1
                 continue
             i = int((hx - self.room.x_m) / self.params.cell_m)
@@ -99,16 +101,13 @@ class ObstacleMap:
     def boxes(self) -> list[Box]:
         """The occupied cells merged into rectangles spanning their hits."""
         runs: dict[tuple[int, int], list[int]] = {}  # (i_start, i_end) -> rows j, in order
-        for j in range(self._shape[1]):
-            column = self._occupied[:, j]
-            i = 0
-            while i < self._shape[0]:
-                if column[i]:
-                    start = i
-                    while i < self._shape[0] and column[i]:
-                        i += 1
-                    runs.setdefault((start, i), []).append(j)
-                i += 1
+        rim = np.zeros((1, self._shape[1]), dtype=np.int8)
+        # +1 where a run of occupied cells starts along i, -1 one past where it ends.
+        steps = np.diff(np.concatenate([rim, self._occupied.astype(np.int8), rim]), axis=0)
+        for j in np.flatnonzero(self._occupied.any(axis=0)).tolist():
+            starts, ends = np.flatnonzero(steps[:, j] > 0), np.flatnonzero(steps[:, j] < 0)
+            for start, end in zip(starts.tolist(), ends.tolist(), strict=True):
+                runs.setdefault((start, end), []).append(j)
         boxes = []
         for (i0, i1), rows in runs.items():
             # Split the rows of one run into stretches of consecutive j, one box each.
@@ -126,13 +125,15 @@ class ObstacleMap:
         corner = (low + high) / 2 - size / 2
         return Box(float(corner[0]), float(corner[1]), float(size[0]), float(size[1]))
 
-    def _is_known(self, x_m: float, y_m: float) -> bool:
+    def _known(self, points: Sequence[tuple[float, float]]) -> list[bool]:
+        """Whether each point is on a wall or a known obstacle (within `known_margin_m`),
+        the known obstacles' distances found for all the points of a scan in one go."""
         margin = self.params.known_margin_m
         r = self.room
-        inside = (r.x_m + margin < x_m < r.x_m + r.width_m - margin
-                  and r.y_m + margin < y_m < r.y_m + r.depth_m - margin)
-        if not inside:
-            return True
-        if len(self._known_boxes) == 0:
-            return False
-        return bool(box_distance(np.array([[x_m, y_m]]), self._known_boxes).min() <= margin)
+        known = [not (r.x_m + margin < x_m < r.x_m + r.width_m - margin
+                      and r.y_m + margin < y_m < r.y_m + r.depth_m - margin)
+                 for x_m, y_m in points]
+        if len(self._known_boxes) == 0 or all(known):
+            return known
+        near = box_distance(np.array(points).reshape(-1, 2), self._known_boxes).min(axis=1)
+        return [k or bool(d <= margin) for k, d in zip(known, near.tolist(), strict=True)]

@@ -1,20 +1,21 @@
-"""MJPEG camera reader: an asyncio HTTP client for `multipart/x-mixed-replace` streams.
+"""MJPEG camera reader: `multipart/x-mixed-replace` streams over aiohttp's HTTP client.
 
-The server sends one JPEG per part; a part may carry `Content-Length` (read exactly) and
-`X-Timestamp` (the capture time in seconds, as a decimal), which `StampClock` turns into the
-ground station's monotonic clock: Unix time (mjpg-streamer's convention) or the vehicle's
-boot clock (sim_bridge's, that of MAVLink's time_boot_ms). Parts without a usable timestamp
-are stamped with their receive time and counted. The request is HTTP/1.0, so the server
-sends the stream as it is (no chunked encoding). When the stream drops, stalls for
+The server sends one JPEG per part; a part may carry `Content-Length` and `X-Timestamp`
+(the capture time in seconds, as a decimal), which `StampClock` turns into the ground
+station's monotonic clock: Unix time (mjpg-streamer's convention) or the vehicle's boot
+clock (sim_bridge's, that of MAVLink's time_boot_ms). Parts without a usable timestamp are
+stamped with their receive time and counted. When the stream drops, stalls for
 `read_timeout_s` or goes wrong, the reader counts it and reconnects; it only stops when
-cancelled. JPEG decoding happens later, on the consumer's side (`decode_part`), so parts that
-are overwritten before anyone looks at them are never decoded.
+cancelled. Each part becomes a `CameraFrame` holding the JPEG's bytes: it is decoded (to
+grey, all the detector reads) by whoever first looks at its image, so on the localization
+worker's thread rather than the event loop, and never for a frame overwritten unread.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import time
 import typing
@@ -22,8 +23,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from urllib.parse import urlsplit
 
+import aiohttp
 import cv2
 import numpy as np
+from aiohttp.http_exceptions import HttpProcessingError
 from numpy.typing import NDArray
 
 from groundstation.config import require
@@ -35,6 +38,7 @@ log = logging.getLogger(__name__)
 
 _JPEG_START = b"\xff\xd8"
 _JPEG_END = b"\xff\xd9"
+MJPEG_TYPE = "multipart/x-mixed-replace"
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,16 +56,6 @@ class MjpegParams:
         require(self.max_part_bytes > 0, "max_part_bytes", "must be positive")
 
 
-@dataclass(frozen=True, slots=True)
-class JpegPart:
-    """One undecoded part, stamped on the ground station's monotonic clock."""
-
-    data: bytes
-    capture_time_s: float
-    receive_time_s: float
-    sequence: int
-
-
 @dataclass(slots=True)
 class MjpegCounters:
     video_connects: int = 0
@@ -69,7 +63,7 @@ class MjpegCounters:
     video_bad_response: int = 0  # not a 200 multipart/x-mixed-replace answer
     img_parts: int = 0
     img_no_timestamp: int = 0  # missing, unreadable or implausible X-Timestamp
-    img_decoded: int = 0
+    img_decoded: int = 0  # counted where the frame is decoded (the localization worker)
     img_decode_fail: int = 0
 
     def as_dict(self) -> dict[str, int]:
@@ -80,38 +74,40 @@ class _StreamError(Exception):
     """The stream is unusable as sent; reconnect."""
 
 
-def _split_url(url: str) -> tuple[str, int, str]:
+def _check_url(url: str) -> None:
     parts = urlsplit(url)
     if parts.scheme != "http" or not parts.hostname:
         raise InputError(f"camera stream {url!r}: expected an http://HOST[:PORT]/PATH URL")
     try:
-        port = parts.port or 80
+        _ = parts.port  # urlsplit checks the port when asked for it
     except ValueError:
         raise InputError(f"camera stream {url!r}: bad port") from None
-    path = (parts.path or "/") + (f"?{parts.query}" if parts.query else "")
-    return parts.hostname, port, path
 
 
-def _headers(block: bytes) -> dict[str, str]:
-    headers: dict[str, str] = {}
-    for line in block.decode("latin-1").splitlines():
-        name, sep, value = line.partition(":")
-        if sep:
-            headers[name.strip().lower()] = value.strip()
-    return headers
+def _boundary(content_type: str) -> str | None:
+    """The boundary of an MJPEG Content-Type, None if it is not one."""
+    kind, _, params = content_type.partition(";")
+    if kind.strip().lower() != MJPEG_TYPE:
+        return None
+    for param in params.split(";"):
+        name, _, value = param.strip().partition("=")
+        if name.lower() == "boundary" and value.strip('"'):
+            # Some cameras put the delimiter's dashes in the header already.
+            return value.strip('"').removeprefix("--")
+    return None
 
 
 class MjpegReader:
-    """Reads one MJPEG URL for ever, handing each part to `on_part` as it completes."""
+    """Reads one MJPEG URL for ever, handing each part to `on_frame` as it completes."""
 
-    def __init__(self, url: str, on_part: Callable[[JpegPart], None],
+    def __init__(self, url: str, on_frame: Callable[[CameraFrame], None],
                  params: MjpegParams | None = None, stamps: StampClock | None = None,
                  now: Callable[[], float] = time.monotonic) -> None:
         """`now`: the receiving side's monotonic clock (a link's lockstep clock too)."""
+        _check_url(url)
         self.url = url
         self._now = now
-        self._host, self._port, self._path = _split_url(url)
-        self._on_part = on_part
+        self._on_frame = on_frame
         self.params = params or MjpegParams()
         self._stamps = stamps or StampClock(max_age_s=self.params.max_timestamp_age_s)
         self.counters = MjpegCounters()
@@ -119,89 +115,41 @@ class MjpegReader:
 
     async def run(self) -> None:
         """Connect, read, reconnect on any failure; returns only by cancellation."""
-        while True:
-            try:
-                await self._read_stream()
-            except _StreamError as exc:
-                self.counters.video_bad_response += 1
-                log.warning("camera %s: %s", self.url, exc)
-            except (OSError, EOFError, TimeoutError, asyncio.IncompleteReadError,
-                    asyncio.LimitOverrunError, ValueError) as exc:
-                self.counters.video_disconnects += 1
-                log.info("camera %s: stream lost (%s), reconnecting", self.url,
-                         type(exc).__name__)
-            await asyncio.sleep(self.params.reconnect_delay_s)
-
-    async def _read_stream(self) -> None:
-        async with asyncio.timeout(self.params.connect_timeout_s):
-            reader, writer = await asyncio.open_connection(
-                self._host, self._port, limit=self.params.max_part_bytes + 4096)
-        try:
-            writer.write(f"GET {self._path} HTTP/1.0\r\nHost: {self._host}\r\n"
-                         "Accept: multipart/x-mixed-replace\r\n\r\n".encode("latin-1"))
-            boundary = await self._read_response_head(reader)
-            self.counters.video_connects += 1
-            delimiter = b"--" + boundary
-            delimiter_read = False
+        p = self.params
+        timeout = aiohttp.ClientTimeout(total=None, connect=p.connect_timeout_s,
+                                        sock_read=p.read_timeout_s)
+        async with aiohttp.ClientSession(timeout=timeout, auto_decompress=False) as session:
             while True:
-                delimiter_read = await self._read_part(reader, delimiter, delimiter_read)
-        finally:
-            writer.close()
-            with contextlib.suppress(OSError):
-                await writer.wait_closed()
+                try:
+                    await self._read_stream(session)
+                except _StreamError as exc:
+                    self.counters.video_bad_response += 1
+                    log.warning("camera %s: %s", self.url, exc)
+                except (aiohttp.ClientError, HttpProcessingError, OSError, EOFError,
+                        TimeoutError, ValueError) as exc:
+                    self.counters.video_disconnects += 1
+                    log.info("camera %s: stream lost (%s), reconnecting", self.url,
+                             type(exc).__name__)
+                await asyncio.sleep(p.reconnect_delay_s)
 
-    async def _read(self, reader: asyncio.StreamReader, until: bytes) -> bytes:
-        async with asyncio.timeout(self.params.read_timeout_s):
-            return await reader.readuntil(until)
-
-    async def _read_response_head(self, reader: asyncio.StreamReader) -> bytes:
-        head = await self._read(reader, b"\r\n\r\n")
-        status, _, rest = head.partition(b"\r\n")
-        words = status.split()
-        if len(words) < 2 or not words[0].startswith(b"HTTP/") or words[1] != b"200":
-            raise _StreamError(f"answered {status.decode('latin-1', 'replace')!r}")
-        content_type = _headers(rest).get("content-type", "")
-        kind, _, params = content_type.partition(";")
-        boundary = ""
-        for param in params.split(";"):
-            name, _, value = param.strip().partition("=")
-            if name.lower() == "boundary":
-                boundary = value.strip('"')
-        if kind.strip().lower() != "multipart/x-mixed-replace" or not boundary:
-            raise _StreamError(f"not an MJPEG stream (Content-Type {content_type!r})")
-        # Some cameras put the dashes in the header already; the delimiter has them once.
-        return boundary.removeprefix("--").encode("latin-1")
-
-    async def _read_part(self, reader: asyncio.StreamReader, delimiter: bytes,
-                         delimiter_read: bool) -> bool:
-        """Read one part; True when its body ended on the next delimiter (already read)."""
-        if delimiter_read:
-            line = delimiter + await self._read(reader, b"\n")
-        else:
-            line = await self._read(reader, b"\n")
-            while not line.strip().startswith(delimiter):  # preamble, CRLF after a body
-                line = await self._read(reader, b"\n")
-        if line.strip() == delimiter + b"--":
-            raise EOFError("the server ended the stream")
-        header_lines = []
-        line = await self._read(reader, b"\n")
-        while line.strip():
-            header_lines.append(line)
-            line = await self._read(reader, b"\n")
-        headers = _headers(b"".join(header_lines))
-        length_text = headers.get("content-length")
-        if length_text is None:
-            # No length: the body runs up to the next delimiter.
-            body = await self._read(reader, b"\r\n" + delimiter)
-            self._deliver(body[: -len(delimiter) - 2], headers.get("x-timestamp"))
-            return True
-        length = int(length_text)
-        if not 0 < length <= self.params.max_part_bytes:
-            raise ValueError(f"part of {length} bytes")
-        async with asyncio.timeout(self.params.read_timeout_s):
-            data = await reader.readexactly(length)
-        self._deliver(data, headers.get("x-timestamp"))
-        return False
+    async def _read_stream(self, session: aiohttp.ClientSession) -> None:
+        async with session.get(self.url, headers={"Accept": MJPEG_TYPE}) as response:
+            content_type = response.headers.get("Content-Type", "")
+            if response.status != 200:
+                raise _StreamError(f"answered {response.status} {response.reason}")
+            boundary = _boundary(content_type)
+            if boundary is None:
+                raise _StreamError(f"not an MJPEG stream (Content-Type {content_type!r})")
+            self.counters.video_connects += 1
+            parts = aiohttp.MultipartReader(
+                {"Content-Type": f'{MJPEG_TYPE}; boundary="{boundary}"'}, response.content,
+                client_max_size=self.params.max_part_bytes)
+            while (part := await parts.next()) is not None:
+                if not isinstance(part, aiohttp.BodyPartReader):
+                    raise ValueError("a nested multipart part")
+                data = bytes(await part.read())
+                self._deliver(data, part.headers.get("X-Timestamp"))
+        raise EOFError("the server ended the stream")
 
     def _deliver(self, data: bytes, stamp: str | None) -> None:
         receive_s = self._now()
@@ -214,18 +162,23 @@ class MjpegReader:
             capture_s = receive_s
         self.counters.img_parts += 1
         self._sequence += 1
-        self._on_part(JpegPart(data, capture_s, receive_s, self._sequence))
+        decode = functools.partial(self._decode, data, self._sequence)
+        self._on_frame(CameraFrame(decode, capture_s, receive_s, self._sequence))
 
-    def decode_part(self, part: JpegPart) -> CameraFrame | None:
-        """Decode one part to a BGR frame; a broken JPEG is counted and gives None."""
-        data = part.data.rstrip(b"\r\n")
+    def _decode(self, data: bytes, sequence: int) -> NDArray[np.uint8] | None:
+        """The JPEG as grey; a broken one is counted, logged (the first) and gives None."""
+        data = data.rstrip(b"\r\n")
         image: NDArray[np.uint8] | None = None
-        if data.startswith(_JPEG_START) and data.endswith(_JPEG_END):
-            # IMREAD_COLOR always gives 8-bit BGR; the stubs cannot know that.
-            image = typing.cast("NDArray[np.uint8] | None",
-                                cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
+        if data.startswith(_JPEG_START) and data.endswith(_JPEG_END):  # not cut short
+            # IMREAD_GRAYSCALE always gives 8-bit grey; the stubs cannot know that.
+            image = typing.cast("NDArray[np.uint8] | None", cv2.imdecode(
+                np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE))
         if image is None or image.size == 0:
             self.counters.img_decode_fail += 1
+            if self.counters.img_decode_fail == 1:
+                log.warning("camera %s: frame %d is not a readable JPEG (%d bytes); broken "
+                            "frames are counted in img_decode_fail", self.url, sequence,
+                            len(data))
             return None
         self.counters.img_decoded += 1
-        return CameraFrame(image, part.capture_time_s, part.receive_time_s, part.sequence)
+        return image

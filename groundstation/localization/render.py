@@ -118,7 +118,9 @@ def _rasterise(
         paint(shade.paper_grey - shade.floor_grey, cx - half, cy - half, cx + half, cy + half)
         for u0, v0, u1, v1 in floor.black_rectangles_m(i, j):
             paint(shade.ink_grey - shade.paper_grey, cx + u0, cy + v0, cx + u1, cy + v1)
-    image = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
+    np.rint(grey, out=grey)  # in place: the finest level has millions of texels
+    np.clip(grey, 0, 255, out=grey)
+    image = grey.astype(np.uint8)
     return FloorTexture(image=image, texel_m=texel_m, x0_m=x0, y0_m=y0)
 
 

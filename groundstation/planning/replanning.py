@@ -35,11 +35,20 @@ from groundstation.planning.planner import PlanResult, plan_in_workspace
 def path_blocked(path: Sequence[Point] | Array, obstacle: BoxLike, margin_m: float) -> bool:
     """Whether the polyline `path` comes closer than `margin_m` to `obstacle` (enters its
     safety region): the test that turns a newly sensed obstacle into a re-plan."""
+    return path_blocked_by_any(path, (obstacle,), margin_m)
+
+
+def path_blocked_by_any(path: Sequence[Point] | Array, obstacles: Sequence[BoxLike],
+                        margin_m: float) -> bool:
+    """`path_blocked` by any of `obstacles`, their distances found in one go (the flight
+    core's check on a tick that sensed something)."""
+    if not obstacles:
+        return False
     points = as_points(path)
-    box = boxes_array([obstacle])
+    boxes = boxes_array(obstacles)
     if len(points) == 1:
-        return bool(box_distance(points, box)[0, 0] < margin_m)
-    return bool(segment_box_distance(points[:-1], points[1:], box).min() < margin_m)
+        return bool(box_distance(points, boxes).min() < margin_m)
+    return bool(segment_box_distance(points[:-1], points[1:], boxes).min() < margin_m)
 
 
 @dataclass(frozen=True)

@@ -51,9 +51,16 @@ def _finite(value: Any) -> Any:
     return value
 
 
+# One encoder for every record (json.dumps would build one a call); records hold no cycles.
+_to_json = json.JSONEncoder(allow_nan=False, separators=(",", ":"), check_circular=False).encode
+
+
 def _encode(record: Mapping[str, Any]) -> bytes:
-    line = json.dumps(_finite(record), allow_nan=False, separators=(",", ":")) + "\n"
-    return line.encode("utf-8")
+    try:  # nearly every record: all numbers finite, encoded without a cleaned copy
+        line = _to_json(record)
+    except (ValueError, TypeError):  # a NaN or an infinity (written as null), or a Mapping
+        line = _to_json(_finite(record))  # that is no dict, a tuple key: made plain first
+    return (line + "\n").encode("utf-8")
 
 
 def _why(exc: OSError) -> str:
@@ -83,17 +90,19 @@ class FlightLogWriter:
         self.failure: str | None = None
         self._failure_told = False
 
-    def append(self, record: Mapping[str, Any], now_s: float, *, pin: bool = False) -> None:
+    def append(self, record: Mapping[str, Any], now_s: float, *, pin: bool = False) -> bytes:
         """Add one record. `pin` keeps it for the final write of a degraded log even when
-        the ring has moved past it (the event saying what was lost)."""
+        the ring has moved past it (the event saying what was lost). Returns the record's
+        line, its JSON and a newline (a writer that keeps it elsewhere too encodes it once)."""
         line = _encode(record)
         self.records += 1
         if self.failure is not None:
             self._keep(line, now_s, pin=pin)
-            return
+            return line
         self._pending.append(line)
         if now_s - self._last_flush_s >= FLUSH_EVERY_S:
             self.flush(now_s)
+        return line
 
     def flush(self, now_s: float) -> None:
         if self.failure is not None or self._fd < 0:

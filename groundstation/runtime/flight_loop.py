@@ -9,12 +9,15 @@ one `asyncio.TaskGroup` owns every task:
 - pumps: `link.telemetry()`, `link.frames()`, `link.ranges()` into bounded mailboxes
   (telemetry and ranges drop-oldest, frames latest-value; all counted);
 - the localization worker (real time, `localization = "thread"`): the newest frame is read
-  in a worker thread (`asyncio.to_thread`), so a slow frame never delays a tick; in lockstep
+  in a worker thread (`asyncio.to_thread`), so a slow frame never delays a tick (with the
+  camera-locked tick, about one frame a period: the others are counted); in lockstep
   (`"inline"`) the tick reads it itself, so results do not depend on thread timing;
 - the link requests the core asks for (take-off, land), each bounded by its timeout;
-- the control tick itself: deadline k = t0 + k T on the `Clock` (never `sleep(T)`, so errors
-  never add up); a tick that ends after the next deadline is an overrun, and deadlines
-  already past are skipped rather than run in a burst. Each tick gathers what arrived,
+- the control tick itself, when its `TickSchedule` (tick_schedule.py) says: as soon as a
+  new fix is ready, about one period after the last tick (`[runtime] tick = "camera"`), the
+  plain grid t0 + k T when fixes stop, or always the grid (`"deadline"`); never `sleep(T)`,
+  so errors never add up; lateness, overruns and skipped deadlines are counted against
+  each tick's own due time. Each tick gathers what arrived,
   steps the core, sends its command, starts its request, then builds everything else from
   the step's output alone (its `TickSnapshot`): the bus payloads (state every tick, path and
   obstacles on change, events), the flight log's records and the live view (`TickView`).
@@ -31,7 +34,7 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-import math
+import sys
 import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable, Mapping
@@ -72,6 +75,7 @@ from groundstation.runtime.records import (
     scenario_snapshot,
     tick_record,
 )
+from groundstation.runtime.tick_schedule import tick_schedule
 from groundstation.runtime.tick_stats import TickStats
 from groundstation.scenario import Scenario
 from groundstation.types import (
@@ -88,6 +92,10 @@ T = TypeVar("T")
 Localize = Callable[[CameraFrame, Telemetry | None], Fix | None]
 """Reads one camera frame (with the telemetry nearest its capture) into a tile fix, or None."""
 
+# The GIL: a thread that gave it up for a system call (the tick sending its command, the
+# worker its frame) gets it back at most this long after asking, however long another
+# thread's Python work runs (a re-plan); CPython's default is 5 ms, a tail on every tick.
+GIL_SWITCH_S = 0.001
 WALL_GRACE_S = 2.0  # a link call gets its own timeout plus this, on the wall clock
 TELEMETRY_HISTORY = 64  # samples kept to find the attitude at a frame's capture
 START_QUALITY = 0.1  # the mission's start as a position, before the first tile fix
@@ -159,9 +167,16 @@ class FlightRuntime:
         self._inline = (params.localization == "inline" if inline_localization is None
                         else inline_localization)
         self._header = dict(header or {})
+        # once: a Protocol's isinstance is slow, and the link does not change
+        self._vision_sink = link if isinstance(link, VisionSink) else None
         self._on_tick = on_tick
         self.period_s = control.loop_period_s
         self.stats = TickStats()
+        self._schedule = tick_schedule(params.tick, clock, self.period_s,
+                                       early_s=params.tick_early_s, grace_s=params.tick_grace_s)
+        # "camera": the worker reads frames about one period apart, not each one (CPU)
+        self._locate_spacing_s = (self.period_s - params.tick_early_s
+                                  if params.tick == "camera" else 0.0)
         self._phase = Phase.CHECKS  # as of the last tick
         self._fixed = False  # a tile fix came (the start position is no longer sent)
         self._telemetry: Mailbox[Telemetry] = Mailbox("telemetry", params.telemetry_buffer)
@@ -174,6 +189,7 @@ class FlightRuntime:
         self._results: list[ActionResult] = []
         self._plans: list[PlanAnswer] = []  # designed beside the tick, for the next one
         self.localization_errors = 0
+        self.frames_not_located = 0  # taken by the worker but too soon after the last one
         self.skipped_ticks = 0
         self.link_counters: Mapping[str, int] = {}
 
@@ -196,6 +212,8 @@ class FlightRuntime:
             self._write(self._header_record(), force=True)
             if self.bus is not None:
                 self._inbox = self.bus.serve_commands(self.params.vehicle, core.goal_problem)
+            switch_s = sys.getswitchinterval()
+            sys.setswitchinterval(min(switch_s, GIL_SWITCH_S))
             try:
                 await self._run_tasks(core)
             except BaseException as exc:
@@ -205,6 +223,7 @@ class FlightRuntime:
                     raise exc.exceptions[0] from None  # one failure: say which, plainly
                 raise
             finally:
+                sys.setswitchinterval(switch_s)
                 self.link_counters = dict(self.link.counters)
                 self._write(self._end_record(core.summary()), force=True)
         return core
@@ -215,7 +234,9 @@ class FlightRuntime:
             pumps = [
                 group.create_task(self._pump(self.link.telemetry(), self._telemetry,
                                              self._history.append), name="telemetry"),
-                group.create_task(self._pump(self.link.frames(), self._frames), name="frames"),
+                group.create_task(self._pump(self.link.frames(), self._frames,
+                                             self._frame_ready if self._inline else None),
+                                  name="frames"),
                 group.create_task(self._pump(self.link.ranges(), self._ranges), name="ranges"),
             ]
             if not self._inline:
@@ -247,14 +268,28 @@ class FlightRuntime:
             if also is not None:
                 also(item)
 
+    def _frame_ready(self, frame: CameraFrame) -> None:
+        self._schedule.ready(self.clock.now_s())
+
     async def _localization_worker(self) -> None:
+        located_s = -float("inf")  # capture time of the last frame read
         while True:
             frame = await self._frames.take()
+            if frame.capture_time_s < located_s + self._locate_spacing_s:
+                self.frames_not_located += 1
+                continue
+            located_s = frame.capture_time_s
             telemetry = self._telemetry_at(frame.capture_time_s)
-            began = time.perf_counter()
-            fix = await asyncio.to_thread(self._locate, frame, telemetry)
-            self._fixes.put(FixReport(frame.capture_time_s, frame.sequence, fix,
-                                      (time.perf_counter() - began) * 1000.0))
+            self._fixes.put(await asyncio.to_thread(self._read, frame, telemetry))
+            self._schedule.ready(self.clock.now_s())
+
+    def _read(self, frame: CameraFrame, telemetry: Telemetry | None) -> FixReport:
+        """One frame localized, timed where it runs (in the worker thread: its decoding and
+        detection, not the hops between the threads)."""
+        began = time.perf_counter()
+        fix = self._locate(frame, telemetry)
+        return FixReport(frame.capture_time_s, frame.sequence, fix,
+                         (time.perf_counter() - began) * 1000.0)
 
     def _locate(self, frame: CameraFrame, telemetry: Telemetry | None) -> Fix | None:
         try:
@@ -290,28 +325,24 @@ class FlightRuntime:
     # ---- the tick -------------------------------------------------------------------------
 
     async def _tick_loop(self, core: FlightCore, group: asyncio.TaskGroup) -> None:
-        clock, period = self.clock, self.period_s
-        t0 = clock.now_s()
-        k = 0
+        clock = self.clock
         while True:
-            deadline = t0 + k * period
-            await clock.sleep_until(deadline)
+            slot = await self._schedule.next_tick()
             start = clock.now_s()
-            behind = math.floor((start - deadline) / period)
-            if behind > 0:  # whole periods already past: skip them, never burst
-                self.skipped_ticks += behind
-                k += behind
+            self.skipped_ticks += slot.skipped
             began = time.perf_counter()
             inputs = self._gather(start)
-            self._pass_on(inputs)
             out = core.step(inputs)
+            if out.command is not None:  # first: everything else can wait, the drone not
+                self.link.send_command(out.command)
+            sent_s = clock.now_s()
+            self._pass_on(inputs)
             self._phase = out.snapshot.phase
             self._carry_out(out, group)
             compute_ms = (time.perf_counter() - began) * 1000.0
-            sent_s = clock.now_s()
             latency_ms = (None if out.newest_fix_capture_s is None
                           else (sent_s - out.newest_fix_capture_s) * 1000.0)
-            overran = sent_s > t0 + (k + 1) * period
+            overran = clock.now_s() > slot.end_by_s
             self.stats.add(compute_ms, latency_ms, overruns=int(overran))
             figures = self.stats.figures()
             if self.bus is not None:
@@ -321,14 +352,13 @@ class FlightRuntime:
             # Flushed with each tick (one write a tick, to the OS, no fsync): a kill -9
             # loses at most the tick under way, within R10's 100 ms.
             self._write({**tick_record(out), "timing": {
-                "compute_ms": compute_ms, "lateness_ms": (start - deadline) * 1000.0,
-                "latency_ms": latency_ms, "overrun": overran, "skipped": max(0, behind)}},
+                "compute_ms": compute_ms, "lateness_ms": (start - slot.due_s) * 1000.0,
+                "latency_ms": latency_ms, "overrun": overran, "skipped": slot.skipped}},
                 force=True)
             if self._on_tick is not None:
                 self._on_tick(TickView(out.snapshot, figures))
             if out.done:
                 return
-            k += 1
 
     async def _design(self, request: PlanRequest) -> None:
         """A re-plan costs more than a tick: it runs in a worker thread, the core holds the
@@ -341,7 +371,8 @@ class FlightRuntime:
     def _gather(self, now_s: float) -> TickInputs:
         if self._inline:
             frames = self._frames.drain()
-            fixes = [self._inline_fix(frames[-1])] if frames else []
+            fixes = ([self._read(frames[-1], self._telemetry_at(frames[-1].capture_time_s))]
+                     if frames else [])
         else:
             fixes = self._fixes.drain()
         commands: list[OperatorCommand] = []
@@ -361,15 +392,7 @@ class FlightRuntime:
             link_connected=self.link.connected,
         )
 
-    def _inline_fix(self, frame: CameraFrame) -> FixReport:
-        began = time.perf_counter()
-        fix = self._locate(frame, self._telemetry_at(frame.capture_time_s))
-        return FixReport(frame.capture_time_s, frame.sequence, fix,
-                         (time.perf_counter() - began) * 1000.0)
-
     def _carry_out(self, out: TickOutput, group: asyncio.TaskGroup) -> None:
-        if out.command is not None:
-            self.link.send_command(out.command)
         if out.request is not None:
             if self._action is not None and not self._action.done():
                 self._action.cancel()  # a landing supersedes a take-off still running
@@ -397,8 +420,8 @@ class FlightRuntime:
     def _pass_on(self, inputs: TickInputs) -> None:
         """What the link, not the core, acts on: the positions for a vehicle that estimates
         its own (`VisionSink`)."""
-        if isinstance(self.link, VisionSink):
-            self._send_positions(self.link, inputs)
+        if self._vision_sink is not None:
+            self._send_positions(self._vision_sink, inputs)
 
     def _send_positions(self, sink: VisionSink, inputs: TickInputs) -> None:
         """Every tile fix; before the first one, on the ground and while taking off, the
@@ -463,6 +486,7 @@ class FlightRuntime:
             **self._telemetry.counters(), **self._frames.counters(),
             **self._ranges.counters(), **self._fixes.counters(),
             "localization_errors": self.localization_errors,
+            "frames_not_located": self.frames_not_located,
             "skipped_ticks": self.skipped_ticks,
             "estimator_rejected": summary.estimator_rejected,
             "map_hits_ignored": summary.map_hits_ignored,

@@ -44,7 +44,6 @@ from groundstation.runtime import mcap_scene
 from groundstation.runtime.flight_log import (
     FLUSH_EVERY_S,
     FlightLogWriter,
-    _encode,
     checked_record,
 )
 from groundstation.runtime.records import LOG_SCHEMA, event_record
@@ -97,13 +96,13 @@ class FlightMcap:
         self._margin_m = 0.0
         self._altitude_m = 0.0
 
-    def add(self, record: Mapping[str, Any]) -> None:
-        """Log one flight-log record; the first failure ends the file (R15), not the live
-        server."""
+    def add(self, record: Mapping[str, Any], line: bytes) -> None:
+        """Log one flight-log record and its `line` in the flight log; the first failure
+        ends the file (R15), not the live server."""
         if self._writer is None and self.server is None:
             return
         try:
-            self._add(record)
+            self._add(record, line)
             # The SDK's writer only says it failed when flushed: every FLUSH_EVERY_S (one
             # chunk each time), as the flight log.
             now_s = time.monotonic()
@@ -153,7 +152,7 @@ class FlightMcap:
                 self._writer.close()
             self._writer = None
 
-    def _add(self, record: Mapping[str, Any]) -> None:
+    def _add(self, record: Mapping[str, Any], line: bytes) -> None:
         kind, t_ns = record["kind"], self._start_ns + round(float(record["t_s"] or 0.0) * 1e9)
         if kind == "header":
             self._start_ns = t_ns = round(float(record.get("unix_time_s", 0.0)) * 1e9)
@@ -178,7 +177,7 @@ class FlightMcap:
         elif kind == "event":
             self._events.log(mcap_scene.event_log(record, t_ns), log_time=t_ns)
         # As the flight log has it (non-finite numbers as null), for `replay`.
-        self._records.log(_encode(record).rstrip(b"\n"), log_time=t_ns)
+        self._records.log(line.rstrip(b"\n"), log_time=t_ns)
         self.messages += 1
 
 
@@ -195,15 +194,16 @@ class MirroredLogWriter(FlightLogWriter):
             path.unlink(missing_ok=True)
             raise
 
-    def append(self, record: Mapping[str, Any], now_s: float, *, pin: bool = False) -> None:
-        super().append(record, now_s, pin=pin)
+    def append(self, record: Mapping[str, Any], now_s: float, *, pin: bool = False) -> bytes:
+        line = super().append(record, now_s, pin=pin)
         told = self.mcap.failure is not None
-        self.mcap.add(record)
+        self.mcap.add(record, line)
         if not told and self.mcap.failure is not None:  # one event for the lost MCAP (R15)
             event = FlightEvent(float(record.get("t_s") or 0.0), "failsafe",
                                 f"flight.mcap: writing failed ({self.mcap.failure}): the "
                                 "flight log goes on", {"failure": self.mcap.failure})
             super().append(event_record(event), now_s, pin=True)
+        return line
 
     def close(self) -> None:
         self.mcap.close()

@@ -20,6 +20,7 @@ from groundstation.flight.estimator import EstimatorParams
 from groundstation.flight.obstacle_map import ObstacleMapParams
 from groundstation.flight.params import MissionParams
 from groundstation.flight.safety import SafetyParams
+from groundstation.runtime.tick_schedule import TickMode
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,6 +42,9 @@ class RuntimeParams:
     connect_timeout_s: float = 10.0  # no drone heard this long after starting: an error
     link_loss_s: float = 3.5  # the drone silent this long: the link counts as lost
     localization: Literal["thread", "inline"] = "thread"  # where tiles are read in real time
+    tick: TickMode = "camera"  # phase-locked to the fixes, or "deadline": a fixed grid
+    tick_early_s: float = 0.015  # "camera": a fix this much before the nominal tick runs it
+    tick_grace_s: float = 0.02  # "camera": a tick waits this long past nominal for its fix
     telemetry_buffer: int = 16  # telemetry samples kept between ticks (drop-oldest, counted)
     range_buffer: int = 8  # range sweeps kept between ticks (drop-oldest, counted)
     mission: MissionParams = field(default_factory=MissionParams)
@@ -57,5 +61,7 @@ class RuntimeParams:
             raise FieldError("vehicle", str(exc)) from None
         require(self.connect_timeout_s > 0, "connect_timeout_s", "must be positive")
         require(self.link_loss_s > 0, "link_loss_s", "must be positive")
+        require(self.tick_early_s >= 0, "tick_early_s", "must not be negative")
+        require(self.tick_grace_s >= 0, "tick_grace_s", "must not be negative")
         require(self.telemetry_buffer >= 1, "telemetry_buffer", "must be at least 1")
         require(self.range_buffer >= 1, "range_buffer", "must be at least 1")

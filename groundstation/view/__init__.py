@@ -1,6 +1,6 @@
 """The live map in the browser: `server` (aiohttp, loopback) and the page under `static/`.
 
-This module stays light (`fly` and `view` build their port option from it); the server and
+This module stays light (`fly`, `view` and `replay` build their options from it); the server and
 its libraries are imported only when a page is served.
 """
 
@@ -11,6 +11,7 @@ import argparse
 from groundstation.cli_args import port_number
 
 DEFAULT_PORT = 8765
+SPEEDS = {"1x": 1.0, "4x": 4.0, "max": float("inf")}  # `replay --speed`: log s per wall s
 
 
 def add_port_argument(parser: argparse.ArgumentParser, flag: str) -> None:

@@ -1,16 +1,18 @@
-"""The live map's server: one static page and a WebSocket, on 127.0.0.1, fed by the zenoh bus.
+"""The live map's server: one static page and a WebSocket, on 127.0.0.1, fed by a source.
 
-It opens its own zenoh client session (as every operator tool does: docs/zenoh-schema.md),
-subscribes to every vehicle's `state`, `path`, `obstacles` and `events` and to the emulator's
-`sim/<vehicle>/truth`, and forwards each payload to every open page as `{"key", "payload"}`.
+The source passes the payloads of the zenoh bus's keys to `ViewServer.forward`: the bus itself
+(`bus_source.BusSource`: every vehicle's `state`, `path`, `obstacles`, `events` and the
+emulator's `sim/<vehicle>/truth`), or a flight log played back (`playback.Playback`, for
+`groundstation replay --view`). Each payload goes to every open page as `{"key", "payload"}`.
 A page that connects late first gets the room (from the scenario: the bus does not carry it),
 the paths, maps and events so far, and the latest state and truth of each vehicle.
 
 The page sends operator commands (`goal`, `land`, `abort`) as `{"command", "vehicle", "x_m",
-"y_m", "id"}`; the server signs them with the operator key, as `groundstation cmd` does, and
-sends back the ground station's reply. Because whoever reaches the socket commands the drone,
-requests must name a loopback host (no DNS rebinding) and a WebSocket must come from this
-page's own origin (no other site open in the browser can command).
+"y_m", "id"}`; the server checks them and hands them to the source (the bus's signs them with
+the operator key, as `groundstation cmd` does), then sends back the reply or why there is
+none. Because whoever reaches the socket commands the drone, requests must name a loopback
+host (no DNS rebinding) and a WebSocket must come from this page's own origin (no other site
+open in the browser can command).
 """
 
 from __future__ import annotations
@@ -23,16 +25,14 @@ from collections import deque
 from collections.abc import Awaitable, Callable, Sequence
 from importlib import resources
 from types import TracebackType
-from typing import Any, Self
+from typing import Any, Protocol, Self
 
-import zenoh
 from aiohttp import WSCloseCode, WSMsgType, web
 
 from groundstation.bus import schema
-from groundstation.bus.zenoh_bus import open_client
-from groundstation.commands.cmd import command_body, send_signed
 from groundstation.errors import InputError
-from groundstation.runtime.setup import FlightSetup
+from groundstation.localization.pattern import FloorPattern
+from groundstation.scenario import Scenario
 from groundstation.view import DEFAULT_PORT
 
 log = logging.getLogger(__name__)
@@ -40,20 +40,18 @@ log = logging.getLogger(__name__)
 HOST = "127.0.0.1"
 ROOM_SCHEMA = "groundstation.view.room/1"
 REPLY_SCHEMA = "groundstation.view.reply/1"
-TOPICS = ("state", "path", "obstacles", "events")
-TRUTH_KEYS = "sim/*/truth"
 PAGE_COMMANDS: tuple[schema.CommandKind, ...] = ("goal", "land", "abort")  # never kill
 HISTORY_KEPT = 500  # paths, maps and events replayed to a page that connects late
 PAGE_QUEUE = 256  # messages waiting for a slow page before its oldest are dropped
+KEEP_UP_POLL_S = 0.005  # how often `keep_up` looks whether the pages have caught up
 SHUTDOWN_S = 1.0  # at the end, requests and pages still open get this long
 STATIC_FILES = {"/": ("index.html", "text/html"), "/view.js": ("view.js", "text/javascript"),
                 "/view.css": ("view.css", "text/css")}
 LOOPBACK_NAMES = ("127.0.0.1", "localhost")
 
 
-def room_payload(setup: FlightSetup) -> dict[str, Any]:
+def room_payload(scenario: Scenario, floor: FloorPattern) -> dict[str, Any]:
     """What the page draws before anything flies: the room, the tile grid, start and goal."""
-    scenario, floor = setup.scenario, setup.localization.pattern
     room = scenario.room
     return {"schema": ROOM_SCHEMA, "name": scenario.name,
             "room": {"x_min_m": room.x_min_m, "x_max_m": room.x_max_m,
@@ -68,38 +66,40 @@ def _message(key: str, payload: object) -> str:
     return json.dumps({"key": key, "payload": payload}, separators=(",", ":"))
 
 
-class ViewServer:
-    """The page's server beside a flight or on its own (`async with`); `url` once entered."""
+class PayloadSource(Protocol):
+    """Where the pages' payloads come from, and where their commands go."""
 
-    def __init__(self, room: dict[str, Any], *, connect: Sequence[str], operator_key: bytes,
-                 port: int = DEFAULT_PORT, zenoh_config_file: str = "") -> None:
+    async def start(self, pages: ViewServer) -> None:
+        """Begin passing payloads to `pages.forward` (an InputError when it cannot)."""
+
+    async def command(self, vehicle: str, kind: schema.CommandKind,
+                      coordinates: Sequence[float]) -> dict[str, Any]:
+        """The ground station's answer to a page's command, or an InputError why none."""
+
+    async def stop(self) -> None:
+        """Pass nothing more."""
+
+
+class ViewServer:
+    """The page's server beside a flight, on its own, or for a replay (`async with`); `url`
+    once entered."""
+
+    def __init__(self, room: dict[str, Any], source: PayloadSource, *,
+                 port: int = DEFAULT_PORT) -> None:
         self._room = _message("room", room)
-        self._connect = list(connect)
-        self._key = operator_key
+        self._source = source
         self._port = port
-        self._zenoh_config_file = zenoh_config_file
         self._history: deque[str] = deque(maxlen=HISTORY_KEPT)
         self._latest: dict[str, str] = {}  # state and truth: only the newest matters
         self._pages: dict[web.WebSocketResponse, asyncio.Queue[str]] = {}
-        self._session: zenoh.Session | None = None
-        self._subscribers: list[zenoh.Subscriber[None]] = []
         self._runner: web.AppRunner | None = None
+        self.page_opened = asyncio.Event()  # set when the first page connects
         self.url = ""
-        self.forwarded = 0  # bus payloads passed on (to the pages open then)
-        self.malformed = 0  # bus payloads that were not JSON objects
+        self.forwarded = 0  # payloads passed on (to the pages open then)
+        self.malformed = 0  # payloads that were not JSON objects
 
     async def __aenter__(self) -> Self:
-        loop = asyncio.get_running_loop()
-        self._session = await asyncio.to_thread(open_client, self._connect,
-                                                self._zenoh_config_file)
-
-        def on_sample(sample: zenoh.Sample) -> None:  # zenoh's thread
-            with contextlib.suppress(RuntimeError):  # the loop closed: nobody is watching
-                loop.call_soon_threadsafe(self._forward, str(sample.key_expr),
-                                          sample.payload.to_bytes())
-
-        keys = [f"{schema.KEY_ROOT}/*/{topic}" for topic in TOPICS] + [TRUTH_KEYS]
-        self._subscribers = [self._session.declare_subscriber(k, on_sample) for k in keys]
+        await self._source.start(self)
         app = web.Application(middlewares=[_loopback_only])
         for route, (name, content_type) in STATIC_FILES.items():
             app.router.add_get(route, _static(name, content_type))
@@ -123,16 +123,11 @@ class ViewServer:
             await ws.close(code=WSCloseCode.GOING_AWAY, message=b"the ground station stopped")
         if self._runner is not None:
             await self._runner.cleanup()
-        for subscriber in self._subscribers:
-            subscriber.undeclare()  # type: ignore[no-untyped-call]
-        if self._session is not None:
-            await asyncio.to_thread(self._session.close)
+        await self._source.stop()
 
-    def _forward(self, key: str, raw: bytes) -> None:
-        try:
-            payload = json.loads(raw)
-        except (ValueError, UnicodeDecodeError):
-            payload = None
+    def forward(self, key: str, payload: object) -> None:
+        """Pass the payload of bus key `key` to every open page (one that is not a JSON object
+        is counted and dropped)."""
         if not isinstance(payload, dict):
             self.malformed += 1
             return
@@ -144,6 +139,14 @@ class ViewServer:
         self.forwarded += 1
         for page in self._pages.values():
             _put_dropping_oldest(page, message)
+
+    async def keep_up(self) -> None:
+        """Until no open page has more than half its queue waiting: a source that could
+        forward faster than the pages take it (a replay at max speed) waits here, so that no
+        page drops a message."""
+        await asyncio.sleep(0)  # the pages' senders first
+        while any(page.qsize() > PAGE_QUEUE // 2 for page in self._pages.values()):
+            await asyncio.sleep(KEEP_UP_POLL_S)
 
     async def _socket(self, request: web.Request) -> web.StreamResponse:
         origin = request.headers.get("Origin")
@@ -157,6 +160,7 @@ class ViewServer:
         for message in [self._room, *self._history, *self._latest.values()]:
             _put_dropping_oldest(page, message)
         self._pages[ws] = page
+        self.page_opened.set()
         sender = asyncio.create_task(_send_all(page, ws))
         try:
             async for incoming in ws:
@@ -171,7 +175,8 @@ class ViewServer:
         return ws
 
     async def _command(self, text: str) -> dict[str, Any]:
-        """Sign and send one of the page's commands; the ground station's reply, or why not."""
+        """Check one of the page's commands and hand it to the source; the ground station's
+        reply, or why not."""
         request: Any = None
         with contextlib.suppress(ValueError):
             request = json.loads(text)
@@ -187,12 +192,7 @@ class ViewServer:
             vehicle = schema.check_vehicle_name(str(request.get("vehicle")))
             coordinates = ([_number(request, "x_m"), _number(request, "y_m")]
                            if kind == "goal" else [])
-            body = command_body(kind, coordinates)
-            if self._session is None:
-                raise InputError("the bus is closed")
-            # zenoh's query blocks until the reply: in a thread, never on the flight's loop.
-            reply["answer"] = await asyncio.to_thread(send_signed, self._session, self._key,
-                                                      vehicle, kind, body)
+            reply["answer"] = await self._source.command(vehicle, kind, coordinates)
         except (InputError, ValueError) as exc:
             reply["error"] = str(exc)
         return reply

@@ -60,6 +60,7 @@ BASELINES: dict[str, tuple[dict[str, list[str]], list[str]]] = {
             ["--connect", "tcp/127.0.0.1:{port}"]),
     "view": ({}, ["--connect", "tcp/127.0.0.1:{port}", "--port", "0", "--duration-s", "1"]),
     "replay": ({"log": ["{log}"]}, []),
+    "identify": ({"log": [str(REPO_ROOT / "tests/identification/data/x_axis.jsonl")]}, []),
     "paper": ({}, ["--quick", "--out", "{tmp}/paper"]),
     "sim_bridge": ({}, ["--scenario", str(SCENARIO), "--lockstep", "--duration-s", "0.1",
                         "--no-camera", "--mavlink-port", "0"]),
@@ -75,7 +76,7 @@ BAD_CONFIGS = {  # a --config file: its text, and the key the error must name
 }
 # The tables of a config each command reads (a table it does not read is not its business).
 READS = {"plan": {"planner"}, "localize": {"localization"}, "patterns": {"localization"},
-         "tune": {"control", "plant"}}
+         "tune": {"control", "plant"}, "replay": {"localization"}}
 TABLE_OF = {"loop rate": "control", "distortion": "localization"}
 BAD_SCENARIOS = {  # a scenario file: how it differs from fig14_room.toml, the key named
     "1e9 m room": (("x_max_m = 3.5", "x_max_m = 1e9"), "x_max_m"),

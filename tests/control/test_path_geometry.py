@@ -43,6 +43,15 @@ def test_projection_stays_in_its_window() -> None:
     assert later.foot_xy.tolist() == pytest.approx([1.0, 0.3])
 
 
+def test_points_at_are_point_at_bit_for_bit() -> None:
+    rng = np.random.default_rng(3)
+    line = Polyline([tuple(p) for p in np.cumsum(rng.uniform(-0.2, 0.3, (40, 2)), axis=0)])
+    arcs = np.concatenate([[-1.0, 0.0, line.length_m, line.length_m + 1.0], line.arc_m,
+                           rng.uniform(0.0, line.length_m, 200)])
+    assert line.points_at(arcs).tolist() == [line.point_at(float(a)).tolist() for a in arcs]
+    assert Polyline([(1.0, 2.0)]).points_at(np.array([0.0, 3.0])).tolist() == [[1.0, 2.0]] * 2
+
+
 def test_distances_to_the_whole_path() -> None:
     line = Polyline(L_SHAPE)
     points = np.array([[0.5, 0.2], [1.3, 0.5], [2.0, -1.0], [-1.0, 0.0]])

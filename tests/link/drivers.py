@@ -193,9 +193,10 @@ EMULATOR_MAVLINK_PARAMS = MavlinkParams(connect_timeout_s=5.0)
 
 
 class MavlinkDriver:
-    """Drives a `MavlinkPeer` (pymavlink frames over UDP) from project values."""
+    """Drives a `MavlinkPeer` (pymavlink frames over UDP) from project values; its camera's
+    JPEGs are decoded to grey."""
 
-    capabilities = Capabilities()
+    capabilities = Capabilities(grey_frames=True)
 
     def __init__(self, peer: MavlinkPeer, link: DroneLink, camera: MjpegServer) -> None:
         self.peer = peer

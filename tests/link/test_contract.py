@@ -3,7 +3,7 @@ pair, MAVLink over real UDP, the AR.Drone over real UDP/TCP, the in-process emul
 
 Where an adapter differs by design, its driver's `capabilities` say how, and the test
 reads them: a vehicle that holds the latest command is sampled (`sees_each_command`), a grey
-camera is compared in grey (`grey_frames`), a refusal reads as the adapter words it
+camera's frames are compared in grey (`grey_frames`), a refusal reads as the adapter words it
 (`refusal_says`). A test that scripts the vehicle (its report, answers, silence, frames,
 sweeps) opens it with `open_scripted`, and is skipped where the vehicle is not scripted.
 """
@@ -181,9 +181,10 @@ async def test_camera_frames_arrive_decoded(adapter: str) -> None:
         image = sample_image(seed=3)
         frames = driver.link.frames()
 
-        async def next_frame() -> np.ndarray:
+        async def next_frame() -> np.ndarray | None:
             async for frame in frames:
-                return frame.image
+                # Read in a thread, as the localization worker reads it.
+                return await asyncio.to_thread(getattr, frame, "image")
             raise AssertionError("stream ended")
 
         got = asyncio.ensure_future(next_frame())
@@ -192,11 +193,13 @@ async def test_camera_frames_arrive_decoded(adapter: str) -> None:
                 driver.push_frame(image)
                 await asyncio.sleep(0.05)
         decoded = got.result()
-        assert decoded.shape == image.shape and decoded.dtype == np.uint8
+        assert decoded is not None and decoded.dtype == np.uint8
         if driver.capabilities.grey_frames:
             grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-            assert np.abs(decoded[:, :, 0].astype(int) - grey.astype(int)).mean() < 3.0
+            assert decoded.shape == grey.shape
+            assert np.abs(decoded.astype(int) - grey.astype(int)).mean() < 3.0
         else:
+            assert decoded.shape == image.shape
             assert np.abs(decoded.astype(int) - image.astype(int)).mean() < 3.0
 
 

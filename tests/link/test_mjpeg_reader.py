@@ -1,4 +1,5 @@
-"""The MJPEG reader against a real asyncio HTTP server serving OpenCV-encoded JPEGs."""
+"""The MJPEG reader (aiohttp's client) against a hand-written HTTP/1.0 camera server
+serving OpenCV-encoded JPEGs, the way mjpg-streamer does."""
 
 from __future__ import annotations
 
@@ -7,12 +8,14 @@ import contextlib
 import time
 from collections.abc import AsyncIterator
 
+import cv2
 import numpy as np
 import pytest
 
 from groundstation.errors import InputError
-from groundstation.link.mjpeg import JpegPart, MjpegParams, MjpegReader
+from groundstation.link.mjpeg import MjpegParams, MjpegReader
 from groundstation.link.stamp_clock import StampClock
+from groundstation.types import CameraFrame
 from tests.link.mjpeg_server import MjpegServer, jpeg, sample_image
 
 FAST = MjpegParams(connect_timeout_s=1.0, read_timeout_s=0.5, reconnect_delay_s=0.05)
@@ -26,8 +29,8 @@ async def eventually(condition: object, timeout_s: float = 3.0) -> None:
 
 @contextlib.asynccontextmanager
 async def reading(url: str, params: MjpegParams = FAST,
-                  ) -> AsyncIterator[tuple[MjpegReader, list[JpegPart]]]:
-    parts: list[JpegPart] = []
+                  ) -> AsyncIterator[tuple[MjpegReader, list[CameraFrame]]]:
+    parts: list[CameraFrame] = []
     reader = MjpegReader(url, parts.append, params)
     task = asyncio.ensure_future(reader.run())
     try:
@@ -39,7 +42,7 @@ async def reading(url: str, params: MjpegParams = FAST,
 
 
 @pytest.mark.parametrize("content_length", [True, False])
-async def test_parts_decode_with_their_capture_time(content_length: bool) -> None:
+async def test_parts_decode_to_grey_with_their_capture_time(content_length: bool) -> None:
     async with MjpegServer(content_length=content_length) as server, \
             reading(server.url) as (reader, parts):
         await eventually(lambda: server.clients == 1)
@@ -49,17 +52,20 @@ async def test_parts_decode_with_their_capture_time(content_length: bool) -> Non
         if not content_length:
             server.push(jpeg(images[0]))  # without a length a part ends at the next one
         await eventually(lambda: len(parts) >= 3)
-        frames = [reader.decode_part(p) for p in parts[:3]]
+        frames = parts[:3]
+        assert reader.counters.img_decoded == 0  # nobody looked yet
     for frame, image in zip(frames, images, strict=True):
-        assert frame is not None
-        assert frame.image.shape == (240, 320, 3)
-        assert np.abs(frame.image.astype(int) - image.astype(int)).mean() < 3.0
+        grey = frame.image
+        assert grey is not None and grey.shape == (240, 320)
+        assert np.abs(grey.astype(int) - cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)).mean() < 3.0
+        assert frame.image is grey  # decoded once
         assert frame.receive_time_s - frame.capture_time_s == pytest.approx(0.2, abs=0.05)
-    assert [f.sequence for f in frames if f] == [1, 2, 3]
+    assert [f.sequence for f in frames] == [1, 2, 3]
     assert reader.counters.img_decoded == 3 and reader.counters.img_no_timestamp == 0
 
 
-async def test_a_corrupt_part_is_counted_and_the_stream_goes_on() -> None:
+async def test_a_corrupt_part_reads_as_none_is_counted_and_the_stream_goes_on(
+        caplog: pytest.LogCaptureFixture) -> None:
     good = jpeg(sample_image(1))
     async with MjpegServer() as server, reading(server.url) as (reader, parts):
         await eventually(lambda: server.clients == 1)
@@ -68,9 +74,12 @@ async def test_a_corrupt_part_is_counted_and_the_stream_goes_on() -> None:
         server.push(bytes(np.random.default_rng(0).integers(0, 256, 2000, dtype=np.uint8)))
         server.push(good)
         await eventually(lambda: len(parts) == 4)
-        decoded = [reader.decode_part(p) for p in parts]
+        server.push(jpeg(sample_image(2)))
+        await eventually(lambda: len(parts) == 5)  # the stream went on
+        decoded = await asyncio.to_thread(lambda: [p.image for p in parts[:4]])
     assert decoded[:3] == [None, None, None] and decoded[3] is not None
     assert reader.counters.img_decode_fail == 3 and reader.counters.img_decoded == 1
+    assert sum("not a readable JPEG" in r.getMessage() for r in caplog.records) == 1
 
 
 async def test_a_dropped_connection_reconnects() -> None:

@@ -42,6 +42,6 @@ class Capabilities:
     scripted: bool = True  # the vehicle reports, answers, falls silent and pushes as told
     sees_each_command: bool = True  # False: it holds the latest command and sees it repeated
     refusal_says: str = "refused by the vehicle"  # how a refused take-off reads
-    grey_frames: bool = False  # a grey camera (as BGR): compared with the grey of the image
+    grey_frames: bool = False  # frames come grey (H x W): compared with the grey of the image
     reports_emergency: bool = False  # after `emergency` the telemetry says EMERGENCY
     flight_change_s: float = 3.0  # how long a take-off or a landing may take

@@ -82,6 +82,8 @@ def test_forces_are_minus_the_gradient_and_hessians_match(drawn: Drawn, beta: fl
     assume(np.hypot(*(at[0] - g)) > 1e-3)
     params = dataclasses.replace(PARAMS, beta=beta)
     points, h = workspace.points, 1e-6
+    # A point obstacle at exactly d0 is where its force is cut off: no derivative there.
+    assume(np.all(np.abs(np.hypot(*(points - at[0]).T) - params.d0_m) > 1e-3))
     steps = np.array([[h, 0.0], [0.0, h]])
     cases = [(pfm_potential, pfm_force, pfm_force_hessian),
              (mpfm_potential, mpfm_position_force, mpfm_force_hessian)]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from groundstation.planning.params import PlannerParams
-from groundstation.planning.replanning import navigate, path_blocked
+from groundstation.planning.replanning import navigate, path_blocked, path_blocked_by_any
 from groundstation.scenario import Obstacle, Room
 
 ROOM = Room(0.0, 3.5, 0.0, 3.5)
@@ -19,6 +19,15 @@ def test_path_blocked_is_the_safety_region_of_the_obstacle() -> None:
     assert path_blocked(path, box, 0.35)
     assert path_blocked([(1.2, 1.2)], box, 0.25)
     assert not path_blocked([(2.0, 2.0)], box, 0.25)
+
+
+def test_blocked_by_any_of_several_obstacles_is_blocked_by_one_of_them() -> None:
+    boxes = [Obstacle(1.0, 1.0, 0.5, 0.5), Obstacle(2.5, 0.0, 0.3, 0.3)]
+    for path in ([(0.0, 0.7), (3.0, 0.7)], [(0.0, 0.2), (2.0, 0.2)], [(1.2, 1.2)], [(3.4, 3.4)]):
+        for margin in (0.05, 0.25, 0.35):
+            assert path_blocked_by_any(path, boxes, margin) == any(
+                path_blocked(path, box, margin) for box in boxes)
+    assert not path_blocked_by_any([(1.2, 1.2)], [], 0.25)
 
 
 def test_an_unknown_obstacle_on_the_way_is_sensed_in_range_and_re_planned_around() -> None:

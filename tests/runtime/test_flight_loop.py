@@ -20,6 +20,7 @@ from groundstation.localization.fix import Fix
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, TickView
 from groundstation.runtime.params import RuntimeParams
+from groundstation.runtime.tick_schedule import TickMode
 from groundstation.scenario import load_scenario
 from groundstation.types import HOVER, CameraFrame, FlightState, Telemetry
 from sim_bridge.inprocess_link import LockstepEmulator
@@ -40,7 +41,11 @@ async def ground_vehicle(vehicle: LoopbackVehicle, clock: EventLoopClock) -> Non
         vehicle.publish_frame(CameraFrame(image, now, now, k))
 
 
-async def test_ticks_keep_their_absolute_deadlines_and_count_overruns(tmp_path: Path) -> None:
+@pytest.mark.parametrize("tick", ["deadline", "camera"])
+async def test_ticks_keep_their_absolute_deadlines_and_count_overruns(tmp_path: Path,
+                                                                     tick: TickMode) -> None:
+    """Either schedule counts overruns and skips (docs/runtime.md: against each tick's own
+    due time); the grid ("deadline") keeps every tick on t0 + k T."""
     clock = EventLoopClock()
     link, vehicle = loopback_pair(clock=clock)
     calls = [0]
@@ -52,7 +57,7 @@ async def test_ticks_keep_their_absolute_deadlines_and_count_overruns(tmp_path: 
         return None
 
     scenario = load_scenario(CONFIGS / "fig14_room.toml")
-    params = RuntimeParams(mission=MissionParams(checks_timeout_s=2.0))
+    params = RuntimeParams(tick=tick, mission=MissionParams(checks_timeout_s=2.0))
     driver = asyncio.ensure_future(ground_vehicle(vehicle, clock))
     try:
         with FlightLogWriter(tmp_path / "loop.jsonl") as writer:
@@ -72,9 +77,9 @@ async def test_ticks_keep_their_absolute_deadlines_and_count_overruns(tmp_path: 
     assert len(overran) == runtime.stats.overruns >= 2
     assert sum(t["timing"]["skipped"] for t in ticks) == runtime.skipped_ticks >= 2
     # Every tick started on the grid t0 + k T (never a sleep of one period after the last).
-    for tick in ticks:
-        k = round(tick["t_s"] / period)
-        assert tick["t_s"] - k * period < 0.03 or tick["timing"]["lateness_ms"] > 30
+    for record in ticks if tick == "deadline" else []:
+        k = round(record["t_s"] / period)
+        assert record["t_s"] - k * period < 0.03 or record["timing"]["lateness_ms"] > 30
     on_time = [t["timing"]["lateness_ms"] for t in ticks if not t["timing"]["skipped"]]
     assert float(np.median(on_time)) < 10.0
 

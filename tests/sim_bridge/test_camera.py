@@ -90,13 +90,14 @@ async def test_frames_over_http_decode_and_localize_the_true_pose(
     clock.advance_to(5.0)  # hovering, at rest
     reader, writer = await asyncio.open_connection(*server.address)
     try:
-        writer.write(b"GET /stream.mjpg HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+        # HTTP/1.0: the stream as it is (an HTTP/1.1 client gets it chunked)
+        writer.write(b"GET /stream.mjpg HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n")
         await writer.drain()
         async with asyncio.timeout(5):
             status = await reader.readline()
             while server.watchers == 0:
                 await asyncio.sleep(0.01)
-        assert status.startswith(b"HTTP/1.1 200")
+        assert status.startswith(b"HTTP/1.0 200")
         assert sim.camera is not None
         localizer = Localizer(sim.camera.floor, sim.camera.model)
         stamps = []
@@ -127,9 +128,9 @@ async def test_unknown_paths_and_bad_requests_are_answered(write_scenario: Scena
     await server.start("127.0.0.1", 0)
     try:
         for request, expected in (
-            (b"GET /nothing HTTP/1.1\r\n\r\n", b"HTTP/1.1 404"),
-            (b"POST /stream.mjpg HTTP/1.1\r\n\r\n", b"HTTP/1.1 400"),
-            (b"\xff\xfe garbage\r\n\r\n", b"HTTP/1.1 400"),
+            (b"GET /nothing HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n", b"HTTP/1.1 404"),
+            (b"POST /stream.mjpg HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n", b"HTTP/1.1 400"),
+            (b"\xff\xfe garbage\r\n\r\n", b"HTTP/1.0 400"),  # aiohttp's parser answers
         ):
             reader, writer = await asyncio.open_connection(*server.address)
             writer.write(request)
@@ -137,7 +138,7 @@ async def test_unknown_paths_and_bad_requests_are_answered(write_scenario: Scena
             async with asyncio.timeout(5):
                 assert (await reader.readline()).startswith(expected)
             writer.close()
-        assert server.bad_requests == 2
+        assert server.bad_requests == 1  # the POST
     finally:
         await server.close()
 

@@ -6,6 +6,7 @@ the homography built from fresh `np.linalg.inv` each frame, `cv2.warpPerspective
 same texture level, the box filter down, then `degrade` always. Both are deterministic
 integer pipelines on the same inputs, so the frames must be equal exactly, and the camera's
 random stream must be left where the slow path leaves it (the next frames depend on it).
+A frame is rendered when first read, except a noisy one (its draws keep capture order).
 """
 
 from __future__ import annotations
@@ -75,3 +76,17 @@ def test_fast_frames_equal_the_slow_path_and_leave_the_stream_alike(noise: bool)
         differ = np.count_nonzero(frame.image != slow)
         assert differ == 0, f"pose {k}: {differ} pixels differ"
     assert rng.random() == slow_rng.random()
+
+
+def test_a_frame_is_rendered_when_first_read_and_a_noisy_one_at_capture() -> None:
+    clean = BottomCamera(CameraParams(), np.random.default_rng(SEED))
+    frames = [clean.capture(k / 30, pose) for k, pose in enumerate(POSES)]
+    assert clean.rendered == 0  # overwritten unread, a frame costs no rendering
+    last = frames[-1]
+    assert last is not None
+    assert np.array_equal(last.image, _slow_render(POSES[-1], clean.model, clean.floor))
+    assert last.image is last.image and clean.rendered == 1
+    noisy = BottomCamera(build(CameraParams, {"noise": {"enabled": True}}, source="test",
+                               where="sim.camera"), np.random.default_rng(SEED))
+    noisy.capture(0.0, POSES[0])
+    assert noisy.rendered == 1  # its noise is drawn in capture order

@@ -1,12 +1,15 @@
-"""Kinematics on eq. (1): step response, dead time, tilt signs, heading, floor."""
+"""Kinematics on eq. (1): step response, dead time, tilt signs, heading, floor; the velocity
+axes' float stepping is the matrix form's, bit for bit."""
 
 from __future__ import annotations
 
 import math
+import struct
 
+import numpy as np
 import pytest
 
-from groundstation.control.plant import PlantParams
+from groundstation.control.plant import DiscretePlant, PlantParams
 from groundstation.types import Command
 from sim_bridge.dynamics import GRAVITY_MPS2, QuadrotorDynamics
 
@@ -80,3 +83,19 @@ def test_the_floor_stops_a_descent() -> None:
     for _ in range(400):
         dyn.step(Command(up=-1.0), 0.0, 0.0)
     assert dyn.altitude_m == 0.0
+
+
+def test_a_velocity_axis_steps_exactly_as_its_array_form() -> None:
+    """One-state plants step on floats (speed): the numbers must be those of the matrix
+    form x = Phi x + Gamma1 u[k-d] + Gamma0 u[k-d+1], bit for bit, -0.0 included."""
+    plant = DiscretePlant(PlantParams().x, DT_S)
+    rng = np.random.default_rng(3)
+    inputs = [*rng.normal(0.0, 0.5, 400), 0.0, -0.0, *(1e-300 * rng.normal(size=50)), -0.0]
+    x = np.zeros(1)
+    history = [0.0] * (plant._d + 1)
+    for u in inputs:
+        history = [*history[1:], float(u)]
+        x = plant._phi @ x + plant._gamma1 * history[0] + plant._gamma0 * history[1]
+        y = plant.step(float(u))
+        assert struct.pack("<d", y) == struct.pack("<d", float(plant._c @ x))
+        assert struct.pack("<d", plant.output) == struct.pack("<d", float(plant._c @ x))

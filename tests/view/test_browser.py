@@ -105,6 +105,18 @@ def _distance_to_polyline_m(point: tuple[float, float], line: list[tuple[float, 
     return best
 
 
+def _followed_the_log(samples: list[dict[str, Any]], log: Path) -> None:
+    """The marker went along the flown path: every position it showed is on the logged
+    estimate, and together they span the flight from start to goal."""
+    flown = [(r["estimate"]["x_m"], r["estimate"]["y_m"])
+             for r in map(json.loads, log.read_text().splitlines())
+             if r["kind"] == "tick" and r["estimate"] is not None]
+    shown = [(s["x"], s["y"]) for s in samples if s["x"] is not None]
+    assert len(set(shown)) > 20
+    assert max(_distance_to_polyline_m(p, flown) for p in shown) < ON_PATH_M
+    assert math.dist(shown[0], (0.5, 0.5)) < 0.2 and math.dist(shown[-1], GOAL) < 0.2
+
+
 def test_the_page_follows_a_real_time_flight_and_sends_a_goal(
         browser: Any, flight: tuple[subprocess.Popen[bytes], Path, str], tmp_path: Path) -> None:
     proc, out, url = flight
@@ -135,15 +147,7 @@ def test_the_page_follows_a_real_time_flight_and_sends_a_goal(
     assert last["sensed"] >= 1 and last["abandoned"] >= 1 and "replan" in last["reasons"]
     first_sensed = next(i for i, s in enumerate(samples) if s["sensed"] > 0)
     assert any(s["x"] is not None for s in samples[:first_sensed])
-    # The marker went along the flown path: every position it showed is on the logged
-    # estimate, and together they span the flight from start to goal.
-    flown = [(r["estimate"]["x_m"], r["estimate"]["y_m"])
-             for r in map(json.loads, (out / "flight.jsonl").read_text().splitlines())
-             if r["kind"] == "tick" and r["estimate"] is not None]
-    shown = [(s["x"], s["y"]) for s in samples if s["x"] is not None]
-    assert len(set(shown)) > 20
-    assert max(_distance_to_polyline_m(p, flown) for p in shown) < ON_PATH_M
-    assert math.dist(shown[0], (0.5, 0.5)) < 0.2 and math.dist(shown[-1], GOAL) < 0.2
+    _followed_the_log(samples, out / "flight.jsonl")
     assert summary["outcome"] == "reached", summary
     # Not blank: the room's tiles, the drone's colour and the obstacles are all in the image.
     image = cv2.imread(str(screenshot))
@@ -151,3 +155,33 @@ def test_the_page_follows_a_real_time_flight_and_sends_a_goal(
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
     drone_bgr = np.array([0xc0, 0x65, 0x15])
     assert (np.abs(image.astype(int) - drone_bgr).sum(axis=2) < 30).sum() > 100
+
+
+def test_the_page_plays_a_replayed_flight(browser: Any, tmp_path: Path) -> None:
+    """`groundstation replay --view` of a lockstep flight's log, at 4x: the marker moves
+    along the logged estimate from start to goal and the phase reaches `landed`."""
+    out = tmp_path / "flight"
+    subprocess.run([sys.executable, "-m", "groundstation", "fly", "--fast", "--no-zenoh",
+                    "--out", str(out)], capture_output=True, timeout=180, check=True)
+    with subprocess.Popen(
+            [sys.executable, "-m", "groundstation", "replay", str(out / "flight.jsonl"),
+             "--view", "--view-port", "0", "--speed", "4x", "--serve-after-s", "0"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as proc:
+        try:
+            assert proc.stderr is not None
+            found = re.search(r"view: (http://\S+)", proc.stderr.readline())
+            assert found, proc.stderr.read()
+            browser.get(found.group(1))
+            samples: list[dict[str, Any]] = []
+            deadline = time.monotonic() + FLIGHT_TIMEOUT_S
+            while time.monotonic() < deadline:
+                samples.append(page := browser.execute_script(READ_PAGE))
+                if page["phase"] == "landed":
+                    break
+                time.sleep(SAMPLE_PERIOD_S / 2)
+            assert proc.wait(timeout=60) == 0
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert samples[-1]["phase"] == "landed" and samples[-1]["abandoned"] >= 1
+    _followed_the_log(samples, out / "flight.jsonl")

@@ -20,6 +20,7 @@ from groundstation.bus.zenoh_bus import CommandQueue, ZenohBus
 from groundstation.errors import InputError
 from groundstation.runtime.setup import load_setup
 from groundstation.types import OperatorGoal
+from groundstation.view.bus_source import BusSource
 from groundstation.view.server import STATIC_FILES, ViewServer, room_payload
 from tests.bus.zenoh_fixtures import other_session, serving
 from tests.support.paths import CONFIGS
@@ -42,9 +43,10 @@ async def view_of_bus() -> AsyncIterator[tuple[ZenohBus, CommandQueue, ViewServe
 
 
 def view_server(bus: ZenohBus, port: int = 0) -> ViewServer:
-    room = room_payload(load_setup(CONFIGS / "fig14_room.toml"))
+    setup = load_setup(CONFIGS / "fig14_room.toml")
     key = credential.load_or_create_key(credential.default_key_path())
-    return ViewServer(room, connect=bus.params.listen, operator_key=key, port=port)
+    return ViewServer(room_payload(setup.scenario, setup.localization.pattern),
+                      BusSource(connect=bus.params.listen, operator_key=key), port=port)
 
 
 async def next_message(ws: aiohttp.ClientWebSocketResponse, key: str) -> dict[str, Any]:

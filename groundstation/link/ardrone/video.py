@@ -2,10 +2,10 @@
 
 An asyncio TCP client around the pure codecs: `PaveSplitter` cuts the byte stream into
 frames, `H264Decoder` turns them into grey images (starting at an IDR, and waiting for the
-next one after a gap), and each image becomes a BGR `CameraFrame` (OpenCV's order, as the
-port says). Every frame is decoded as it arrives: H.264 P frames need their predecessors,
-so there is nothing to skip lazily; a 320 x 240 frame costs a fraction of a millisecond
-(bench/bench_ardrone_link.py).
+next one after a gap), and each image becomes a grey `CameraFrame` (all the detector reads).
+Every frame is decoded as it arrives: H.264 P frames need their predecessors, so there is
+nothing to skip lazily. The decoding runs in a worker thread (PyAV lets go of the GIL while
+it decodes), one frame after the other, so the event loop only splits and publishes.
 
 Capture times: a PaVE timestamp is the drone's boot clock in milliseconds. `StampClock`
 maps it onto the ground station's clock with the offset learnt from the navdata time
@@ -28,8 +28,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
-import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from groundstation.link.ardrone.options import drone_clock_s
 from groundstation.link.ardrone.pave import PaveFrame, PaveSplitter
@@ -123,18 +123,19 @@ class PaveVideoReader:
                 log.info("AR.Drone video stream closed by the drone; reconnecting")
                 return
             for frame in self.splitter.feed(chunk):
-                self._publish(frame, loop.time())
+                receive_time_s = loop.time()
+                # Awaited before the next frame: the decoder's state stays in one order.
+                images = await asyncio.to_thread(self.decoder.decode, frame)
+                if images:
+                    self._publish(frame, images, receive_time_s)
 
-    def _publish(self, frame: PaveFrame, receive_time_s: float) -> None:
-        images = self.decoder.decode(frame)
-        if not images:
-            return
+    def _publish(self, frame: PaveFrame, images: list[NDArray[np.uint8]],
+                 receive_time_s: float) -> None:
         stamp_s = drone_clock_s(frame.header.timestamp_ms / 1000.0)
         capture = self._stamps.to_local(stamp_s, receive_time_s, time.time())
         if capture is None:
             self.counters.img_no_timestamp += 1
             capture = receive_time_s
         for grey in images:
-            bgr = np.asarray(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
             self.counters.frames_published += 1
-            self._on_frame(CameraFrame(bgr, capture, receive_time_s, frame.header.frame_number))
+            self._on_frame(CameraFrame(grey, capture, receive_time_s, frame.header.frame_number))

@@ -20,7 +20,9 @@ does, with the defaults of `MavlinkParams` (`mavlink.params`, which also parses 
   `command_in_progress_s` for the final answer; a refusal is `CommandDeniedError` naming
   the MAV_RESULT (and the vehicle's last STATUSTEXT);
 - SET_MESSAGE_INTERVAL for the telemetry it reads, MAV_CMD_REQUEST_MESSAGE for the camera's
-  VIDEO_STREAM_INFORMATION, whose URI feeds the MJPEG reader;
+  VIDEO_STREAM_INFORMATION, whose URI feeds the MJPEG reader; OPTICAL_FLOW, read only
+  without a fresh LOCAL_POSITION_NED, is slowed to the status rate while those come and
+  asked for at the telemetry rate again once they stop (`POSITION_FRESH_S`);
 - the control interface from the vehicle's HEARTBEAT and AUTOPILOT_VERSION (`mavlink.modes`):
   velocity setpoints in GUIDED (ArduPilot) / OFFBOARD (PX4), or MANUAL_CONTROL with the
   autopilot's own z convention; the mode switched to before take-off and checked in every
@@ -82,7 +84,7 @@ from groundstation.link.mavlink.setpoints import (
 )
 from groundstation.link.mavlink.signing import first_timestamp, load_key, save_timestamp
 from groundstation.link.mavlink.telemetry import TelemetryAssembler, range_reading
-from groundstation.link.mjpeg import JpegPart, MjpegReader
+from groundstation.link.mjpeg import MjpegReader
 from groundstation.link.stamp_clock import StampClock
 from groundstation.link.streams import MailboxStreams
 from groundstation.link.tasks import LinkTasks
@@ -102,6 +104,7 @@ log = logging.getLogger(__name__)
 FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
 STATUSTEXT_RECENT_S = 5.0  # a STATUSTEXT this recent explains a refusal
 MAX_REPORTED_ADDRESSES = 64  # impostor addresses logged by name; later ones only counted
+POSITION_FRESH_S = 1.0  # LOCAL_POSITION_NED older than this: velocities from OPTICAL_FLOW
 
 Params7 = tuple[float, float, float, float, float, float, float]
 
@@ -155,10 +158,14 @@ class MavlinkUdpLink(MailboxStreams):
             signing_key=self._signing_key.secret if self._signing_key is not None else None,
             signing_timestamp=(first_timestamp(self._signing_key, time.time())
                                if self._signing_key is not None else 0))
-        self._assembler = TelemetryAssembler(flying_altitude_m=p.flying_altitude_m)
+        self._assembler = TelemetryAssembler(flying_altitude_m=p.flying_altitude_m,
+                                             position_fresh_s=POSITION_FRESH_S)
+        self._rates_set = False  # the message rates of `_configure_vehicle` are asked for
+        self._flow_standby = False  # OPTICAL_FLOW slowed: LOCAL_POSITION_NED comes
+        self._position_heard_s = -math.inf
         self._counters = MavlinkLinkCounters()
         self._clock: Clock = clock or EventLoopClock()
-        self._parts: Mailbox[JpegPart] = Mailbox.latest_value("frames")
+        self._frames: Mailbox[CameraFrame] = Mailbox.latest_value("frames")
         self._camera: MjpegReader | None = None
         self._stamps = StampClock(max_age_s=p.mjpeg.max_timestamp_age_s)
         self._camera_known = asyncio.Event()
@@ -208,13 +215,10 @@ class MavlinkUdpLink(MailboxStreams):
         self._tasks.spawn(self._run_camera(), "camera")
         return self
 
-    async def frames(self) -> AsyncIterator[CameraFrame]:
-        async for part in self._parts.stream():
-            assert self._camera is not None  # parts come only from the camera reader
-            frame = self._camera.decode_part(part)
-            if frame is not None:
-                yield frame
-
+    def frames(self) -> AsyncIterator[CameraFrame]:
+        """Each frame still a JPEG: its first reader decodes it (`mjpeg`), a broken one to
+        None (counted `img_decode_fail`)."""
+        return self._frames.stream()
 
     def send_command(self, cmd: Command) -> None:
         """One motion command on the chosen interface; withheld (counted) before the
@@ -342,7 +346,7 @@ class MavlinkUdpLink(MailboxStreams):
     @property
     def counters(self) -> Mapping[str, int]:
         merged = self._codec.counters.as_dict() | self._counters.as_dict()
-        merged |= overwritten_counters(self._telemetry, self._parts, self._ranges)
+        merged |= overwritten_counters(self._telemetry, self._frames, self._ranges)
         if self._camera is not None:
             merged |= self._camera.counters.as_dict()
         if self._tlog is not None:
@@ -597,6 +601,9 @@ class MavlinkUdpLink(MailboxStreams):
                 self._counters.link_lost += 1
                 log.warning("MAVLink vehicle %d silent for %.1f s: link lost",
                             self._vehicle.sysid if self._vehicle else 0, silent_s)
+            stale_s = self._clock.now_s() - self._position_heard_s
+            if self._flow_standby and stale_s > POSITION_FRESH_S:
+                self._set_flow_rate(standby=False)
             if self._tlog is not None:
                 self._tlog.flush(time.time())
 
@@ -611,17 +618,10 @@ class MavlinkUdpLink(MailboxStreams):
             (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, p.status_rate_hz),
             (mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, p.obstacle_rate_hz),
         )
-        budget_s = p.command_attempts * p.command_ack_timeout_s + p.command_in_progress_s
+        self._rates_set = self._flow_standby = False
         for msg_id, rate_hz in rates:
-            try:
-                await self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                                        (msg_id, 1e6 / rate_hz, 0, 0, 0, 0, 0), timeout=budget_s)
-            except CommandDeniedError as exc:  # a vehicle without that message says so
-                self._counters.rate_requests_failed += 1
-                log.info("message rate for id %d not set: %s", msg_id, exc)
-            except LinkTimeoutError as exc:
-                self._counters.rate_requests_failed += 1
-                log.warning("message rate for id %d not set: %s", msg_id, exc)
+            await self._set_rate(msg_id, rate_hz)
+        self._rates_set = True
         if p.video_uri:
             self._use_camera(p.video_uri)
             return
@@ -639,6 +639,30 @@ class MavlinkUdpLink(MailboxStreams):
             log.warning("the vehicle advertises no camera stream (VIDEO_STREAM_INFORMATION); "
                         "no frames until one appears (or give video_uri= in the link URI)")
 
+    async def _set_rate(self, msg_id: int, rate_hz: float) -> None:
+        p = self.params
+        budget_s = p.command_attempts * p.command_ack_timeout_s + p.command_in_progress_s
+        try:
+            await self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                    (msg_id, 1e6 / rate_hz, 0, 0, 0, 0, 0), timeout=budget_s)
+        except CommandDeniedError as exc:  # a vehicle without that message says so
+            self._counters.rate_requests_failed += 1
+            log.info("message rate for id %d not set: %s", msg_id, exc)
+        except LinkTimeoutError as exc:
+            self._counters.rate_requests_failed += 1
+            log.warning("message rate for id %d not set: %s", msg_id, exc)
+
+    def _set_flow_rate(self, *, standby: bool) -> None:
+        """OPTICAL_FLOW at the status rate while LOCAL_POSITION_NED gives the velocities
+        (the assembler reads flow only without it: 30 Hz of frames parsed for nothing), at
+        the telemetry rate once it stopped; the standby keeps a vehicle that loses its
+        position estimate from flying blind until the full rate is back."""
+        self._flow_standby = standby
+        p = self.params
+        self._tasks.spawn(self._set_rate(mavlink.MAVLINK_MSG_ID_OPTICAL_FLOW,
+                                         p.status_rate_hz if standby else p.telemetry_rate_hz),
+                          "flow rate")
+
     async def _run_camera(self) -> None:
         await self._camera_known.wait()
         assert self._camera is not None
@@ -654,7 +678,7 @@ class MavlinkUdpLink(MailboxStreams):
                 log.warning("camera stream changed to %r; keeping %s", uri, self._camera.url)
             return
         try:
-            self._camera = MjpegReader(uri, self._parts.put, self.params.mjpeg, self._stamps,
+            self._camera = MjpegReader(uri, self._frames.put, self.params.mjpeg, self._stamps,
                                        now=self._clock.now_s)
         except InputError as exc:
             self._counters.video_uri_ignored += 1
@@ -687,7 +711,7 @@ class MavlinkUdpLink(MailboxStreams):
 
     async def _close(self) -> None:
         await self._tasks.stop()
-        for mailbox in (self._telemetry, self._parts, self._ranges):
+        for mailbox in (self._telemetry, self._frames, self._ranges):
             mailbox.close()
         if self._transport is not None:
             self._transport.close()
@@ -760,6 +784,10 @@ class MavlinkUdpLink(MailboxStreams):
             if kind == "ATTITUDE":  # the vehicle's clock, for camera stamps
                 self._stamps.observe(message.time_boot_ms / 1000.0, now_s)
             sample = self._assembler.update(message, now_s)
+            if kind == "LOCAL_POSITION_NED":
+                self._position_heard_s = now_s
+                if self._rates_set and not self._flow_standby:
+                    self._set_flow_rate(standby=True)
             if kind == "HEARTBEAT":  # after the assembler: the armed flag is this beat's
                 self._on_vehicle_heartbeat(now_s)
                 self._on_mode(message)

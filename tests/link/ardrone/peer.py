@@ -248,7 +248,7 @@ class ArdroneDriver:
 
     Where the AR.Drone differs by design: the keep-alive repeats the latest command at 30 Hz
     (the drone needs one at least every 2 s), so the drone sees each command many times; its
-    images are grey (the H.264 decoder's output, as BGR); a refused take-off is a state bit
+    images are grey (the H.264 decoder's output); a refused take-off is a state bit
     (VBAT_LOW), not an answer; the emergency shows in navdata's state.
     """
 

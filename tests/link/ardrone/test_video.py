@@ -36,8 +36,9 @@ async def test_frames_decode_and_the_localizer_finds_the_true_pose_in_them() -> 
             for _ in range(6):  # moving, so that a wrong capture time shows as a wrong pose
                 link.send_command(Command(forward=0.05, yaw_ccw=0.1))
                 frame = await next_frame(frames)
-                assert frame.image.shape == (camera.height_px, camera.width_px, 3)
-                assert frame.image.dtype == np.uint8
+                image = frame.image
+                assert image is not None and image.dtype == np.uint8
+                assert image.shape == (camera.height_px, camera.width_px)  # grey
                 assert frame.capture_time_s <= frame.receive_time_s < frame.capture_time_s + 0.1
                 now = latest.sample
                 fix = localizer.locate(frame.image, altitude_m=now.altitude_m,

@@ -151,16 +151,26 @@ async def test_other_systems_are_ignored() -> None:
         assert sample.battery_pct == 80
 
 
-async def test_message_rates_are_requested() -> None:
+async def test_message_rates_are_requested_and_flow_slowed_while_positions_come() -> None:
     port = free_udp_port()
     async with (MavlinkPeer(gcs_addr=("127.0.0.1", port)) as peer,
                 listen_link(port, telemetry_rate_hz=25.0, status_rate_hz=2.0)):
-        await eventually(lambda: len(peer.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)) == 6)
-    asked = {int(m.param1): m.param2 for m in peer.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)}
+        def flow_intervals_us() -> list[float]:
+            return [m.param2 for m in peer.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
+                    if int(m.param1) == mavlink.MAVLINK_MSG_ID_OPTICAL_FLOW]
+
+        # Asked for with the rest, then slowed: LOCAL_POSITION_NED gives the velocities.
+        await eventually(lambda: len(flow_intervals_us()) == 2)
+        assert flow_intervals_us() == [pytest.approx(40_000), pytest.approx(500_000)]
+        peer.velocity_message = "optical_flow"  # the vehicle lost its position estimate
+        await eventually(lambda: len(flow_intervals_us()) == 3)
+        assert flow_intervals_us()[2] == pytest.approx(40_000)
+    asked: dict[int, float] = {}
+    for m in peer.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL):
+        asked.setdefault(int(m.param1), m.param2)  # the first request of each
     assert asked[mavlink.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(40_000)
     assert asked[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED] == pytest.approx(40_000)
     assert asked[mavlink.MAVLINK_MSG_ID_SYS_STATUS] == pytest.approx(500_000)
-    assert asked[mavlink.MAVLINK_MSG_ID_OPTICAL_FLOW] == pytest.approx(40_000)
     assert mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE in asked
     assert mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE in asked
 
