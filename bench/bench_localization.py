@@ -8,7 +8,10 @@ Prints, from one run:
 - position and heading error percentiles against the true pose: clean frames at 1.2 m, clean
   frames over the whole envelope, the noisy set;
 - the decode rate on the noisy set (frames with a whole tile in view that gave a fix), and the
-  count of wrong codes (a fix more than 10 cm or 0.1 rad from the truth, or a tile not in view).
+  count of wrong codes (a fix more than 10 cm or 0.1 rad from the truth, or a tile not in view);
+- the same for the extended code's floor of configs/big_room_14m.toml (29 x 29 tiles of 4 x 4
+  cells, issue 18): each frame's pose and imperfections again, on that floor, timed in the
+  same interleaved passes, so "extended / paper" is the cost of the larger code per frame.
 
 Usage: python bench/bench_localization.py [--frames N] [--repeats R] [--seed S]
 """
@@ -40,12 +43,14 @@ from groundstation.localization.render import (
     render_texture_view,
 )
 from groundstation.localization.visibility import whole_tiles_in_view
+from groundstation.runtime.setup import load_setup
 from groundstation.types import Pose, wrap_angle_rad
 
 GreyImage = NDArray[np.uint8]
 ARUCO_DICTIONARY = cv2.aruco.DICT_4X4_100  # 4x4 bits, enough ids for an 8 x 8 floor
 ARUCO_TEXEL_M = 0.002
 MAX_TILT_RAD = math.radians(12.0)
+BIG_ROOM = Path(__file__).resolve().parent.parent / "configs" / "big_room_14m.toml"
 
 
 @dataclass(frozen=True)
@@ -54,6 +59,9 @@ class Frame:
     tiles: GreyImage
     aruco: GreyImage
     whole_tiles: list[tuple[int, int]]
+    extended: GreyImage
+    """The same view of the extended code's floor."""
+    extended_tiles: list[tuple[int, int]]
 
 
 def aruco_floor(floor: FloorPattern, shading: FloorShading) -> FloorTexture:
@@ -84,6 +92,7 @@ def make_frames(
     altitude_m: tuple[float, float],
     noisy: bool,
     floor: FloorPattern,
+    extended_floor: FloorPattern,
     camera: CameraModel,
     markers: FloorTexture,
 ) -> list[Frame]:
@@ -101,22 +110,25 @@ def make_frames(
         )
         tiles = render_camera_view(pose, camera, floor, shading)
         aruco = render_texture_view(markers, pose, camera, shading.floor_grey)
+        extended = render_camera_view(pose, camera, extended_floor, shading)
         if noisy:
             effects = random_imperfections(rng)
             seed = int(rng.integers(2**32))
-            # The same imperfections, noise included, on both kinds of frame.
+            # The same imperfections, noise included, on every kind of frame.
             tiles = degrade(tiles, effects, np.random.default_rng(seed))
             aruco = degrade(aruco, effects, np.random.default_rng(seed))
-        frames.append(Frame(pose, tiles, aruco, whole_tiles_in_view(pose, camera, floor)))
+            extended = degrade(extended, effects, np.random.default_rng(seed))
+        frames.append(Frame(pose, tiles, aruco, whole_tiles_in_view(pose, camera, floor),
+                            extended, whole_tiles_in_view(pose, camera, extended_floor)))
     return frames
 
 
 def locate_all(
-    localizer: Localizer, frames: list[Frame], *, with_altitude: bool
+    localizer: Localizer, frames: list[Frame], *, with_altitude: bool, extended: bool = False
 ) -> list[Fix | None]:
     return [
         localizer.locate(
-            f.tiles,
+            f.extended if extended else f.tiles,
             altitude_m=f.pose.z_m if with_altitude else None,
             roll_rad=f.pose.roll_rad,
             pitch_rad=f.pose.pitch_rad,
@@ -125,14 +137,17 @@ def locate_all(
     ]
 
 
-def report_accuracy(name: str, frames: list[Frame], fixes: list[Fix | None]) -> None:
+def report_accuracy(
+    name: str, frames: list[Frame], fixes: list[Fix | None], *, extended: bool = False
+) -> None:
     position_mm, yaw_deg = [], []
     expected = decoded = wrong = 0
     for frame, fix in zip(frames, fixes, strict=True):
-        expected += bool(frame.whole_tiles)
+        in_view = bool(frame.extended_tiles if extended else frame.whole_tiles)
+        expected += in_view
         if fix is None:
             continue
-        decoded += bool(frame.whole_tiles)
+        decoded += in_view
         error_m = math.hypot(fix.x_m - frame.pose.x_m, fix.y_m - frame.pose.y_m)
         error_rad = abs(wrap_angle_rad(fix.yaw_rad - frame.pose.yaw_rad))
         if error_m > 0.10 or error_rad > 0.10:
@@ -159,17 +174,19 @@ def main() -> None:
     args = parser.parse_args()
     cv2.setNumThreads(1)
     floor, camera = FloorPattern(), CameraModel()
+    extended_floor = load_setup(BIG_ROOM).localization.pattern
     markers = aruco_floor(floor, FloorShading())
     rng = np.random.default_rng(args.seed)
 
     def frames(altitude_m: tuple[float, float], noisy: bool) -> list[Frame]:
         return make_frames(args.frames, rng, altitude_m=altitude_m, noisy=noisy, floor=floor,
-                           camera=camera, markers=markers)
+                           extended_floor=extended_floor, camera=camera, markers=markers)
 
     at_nominal = frames((1.2, 1.2), noisy=False)
     envelope = frames((0.8, 1.6), noisy=False)
     noisy = frames((0.8, 1.6), noisy=True)
     localizer = Localizer(floor, camera)
+    extended_localizer = Localizer(extended_floor, camera)
     detector = cv2.aruco.ArucoDetector(
         cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY), cv2.aruco.DetectorParameters()
     )
@@ -186,11 +203,15 @@ def main() -> None:
             for frame in batch:
                 detector.detectMarkers(frame.aruco)
 
-        # Interleaved pass by pass, so that load from elsewhere falls on both alike.
-        ours, aruco = best_s([ours_pass, aruco_pass], args.repeats)
+        def extended_pass(batch: list[Frame] = batch) -> None:
+            locate_all(extended_localizer, batch, with_altitude=True, extended=True)
+
+        # Interleaved pass by pass, so that load from elsewhere falls on all alike.
+        ours, aruco, wide = best_s([ours_pass, aruco_pass, extended_pass], args.repeats)
         ours_fps, aruco_fps = len(batch) / ours, len(batch) / aruco
         print(f"  {name:16s} localization {ours_fps:7.0f}  ArUco detection {aruco_fps:7.0f}  "
-              f"ratio {ours_fps / aruco_fps:.2f}")
+              f"ratio {ours_fps / aruco_fps:.2f}  extended code {len(batch) / wide:7.0f}  "
+              f"time extended / paper {wide / ours:.2f}")
     print("accuracy (roll and pitch from the true pose):")
     report_accuracy("clean 1.2 m, altitude given", at_nominal,
                     locate_all(localizer, at_nominal, with_altitude=True))
@@ -202,6 +223,11 @@ def main() -> None:
                     locate_all(localizer, noisy, with_altitude=True))
     report_accuracy("noisy 0.8-1.6 m, altitude from tiles", noisy,
                     locate_all(localizer, noisy, with_altitude=False))
+    for label, batch in (("clean 1.2 m", at_nominal), ("clean 0.8-1.6 m", envelope),
+                         ("noisy 0.8-1.6 m", noisy)):
+        report_accuracy(f"extended code, {label}, altitude given", batch,
+                        locate_all(extended_localizer, batch, with_altitude=True, extended=True),
+                        extended=True)
     found = sum(
         1 for f in noisy if f.whole_tiles and detector.detectMarkers(f.aruco)[1] is not None
     )

@@ -6,7 +6,8 @@ Seeded random rooms (`tests/planning/random_rooms.py`: boxes 0.3-0.8 m, >= 0.7 m
 unknown, start and goal in opposite corners, the default 0.25 m margin) are flown as
 `groundstation plan` does (`navigate`, mpfm+global). Each plan of the run is then timed on
 its own: the first over the initially known boxes, each re-plan from where it started over
-the boxes known by then. Memory is the tracemalloc peak of the first plan (traced in a
+the boxes known by then, repairing the plan it replaced (`plan_path(previous=...)`) when the
+planner measured can. Memory is the tracemalloc peak of the first plan (traced in a
 second, untimed call: tracing slows every allocation).
 
 "before" is the planner of commit `--before-rev` (default 733a6f1, the last before issue 18's
@@ -18,6 +19,7 @@ in a subprocess with that tree first on sys.path. `--only-before`/`--only-after`
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import statistics
 import subprocess
@@ -49,14 +51,17 @@ def measure(side_m: float, seed: int) -> dict[str, Any]:
     peak_mb = tracemalloc.get_traced_memory()[1] / 1e6
     tracemalloc.stop()
     # Re-plan k starts at replan_points[k]; the boxes known then are those sensed from the
-    # flown path up to there (navigate senses at every flown point, and at the start).
+    # flown path up to there (navigate senses at every flown point, and at the start). A
+    # planner that can repair the plan it replaces (`previous`) is handed plan k.
+    repairs = "previous" in inspect.signature(plan_path).parameters
     replan_ms, index = [], 0
-    for point in navigation.replan_points:
+    for k, point in enumerate(navigation.replan_points):
         index = navigation.path.index(point, index)
         seen = [o for o in rr.unknown
                 if min(o.distance_m(p) for p in navigation.path[:index + 1]) <= SENSING_RANGE_M]
+        extra = {"previous": navigation.plans[k]} if repairs else {}
         _, replan_s = timed(partial(plan_path, rr.room, [*rr.known, *seen], point, rr.goal,
-                                    params))
+                                    params, **extra))
         replan_ms.append(1e3 * replan_s)
     return {"side_m": side_m, "seed": seed, "obstacles": len(rr.known) + len(rr.unknown),
             "outcome": navigation.outcome, "first_outcome": first.outcome,

@@ -43,6 +43,9 @@ COMMANDS: dict[str, Command] = {
     "tune": Command("groundstation.commands.tune",
                     "margins, crossover and step response of each control loop on the "
                     "identified plant"),
+    "experiment": Command("groundstation.commands.experiment",
+                          "fly an identification experiment (steps and PRBS per axis) and "
+                          "write its excitation log"),
     "identify": Command("groundstation.commands.identify",
                         "fit eq. (1)'s plant per axis to an excitation log: gain, time "
                         "constant, dead time"),

@@ -8,6 +8,10 @@ bounded as an indoor flight's are (a room's side and an obstacle's up to `MAX_SI
 coordinates within `MAX_COORDINATE_M`, the altitude up to `MAX_ALTITUDE_M`), so that a typo
 (1e9 m) is an error and never a grid of 74 GiB.
 
+A scenario may also list several vehicles (`[[vehicles]]`, each its own start and goal on its
+own ports in one emulated room) and moving obstacles (`[[moving_obstacles]]`, boxes that walk
+a polyline); `Scenario.for_vehicle` is the one-vehicle view of such a room.
+
 Tables that belong to other components (`[sim]`, `[localization]`, `[control]`,
 `[runtime]`) are kept raw in `Scenario.tables`; those components validate them.
 """
@@ -15,8 +19,9 @@ Tables that belong to other components (`[sim]`, `[localization]`, `[control]`,
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -28,7 +33,12 @@ from groundstation.planning.params import PlannerParams
 
 # Top-level tables of a scenario that other components read and validate.
 FOREIGN_TABLES = ("sim", "localization", "control", "plant", "runtime")
-_OWN_KEYS = ("name", "room", "mission", "sensing", "obstacles", "planner")
+_OWN_KEYS = ("name", "room", "mission", "sensing", "obstacles", "moving_obstacles", "vehicles",
+             "planner")
+VEHICLE_PROTOCOLS = ("mavlink", "ardrone")  # sim_bridge.protocols.PROTOCOLS
+VEHICLE_AUTOPILOTS = ("ardupilot", "px4", "generic")  # sim_bridge.config.AUTOPILOTS
+MAX_OBSTACLE_SPEED_MPS = 5.0  # a person running indoors; a typo (50 m/s) is an error
+_VEHICLE_NAME = re.compile(r"[A-Za-z0-9_-]{1,32}")  # it is part of zenoh keys
 MAX_SIZE_M = 100.0  # a room's side, an obstacle's width or depth, the sensing range
 MAX_COORDINATE_M = 1000.0  # how far from the room frame's origin anything may be
 MAX_ALTITUDE_M = 10.0  # an indoor flight's altitude
@@ -89,6 +99,71 @@ class Obstacle:
 
 
 @dataclass(frozen=True, slots=True)
+class MovingObstacle:
+    """A floor-to-ceiling box whose centre walks `path` (room frame, metres) at `speed_mps`,
+    from `start_s` of simulated time; before it, at the first point. `loop`: the path is
+    closed (last point back to the first) and walked for ever; otherwise once, then it stays
+    at the last point. Unknown to the planner: only the range sensor sees it."""
+
+    path: tuple[tuple[float, float], ...]
+    width_m: float
+    depth_m: float
+    speed_mps: float
+    loop: bool = False
+    start_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        require(len(self.path) >= 2, "path", "needs at least 2 points [x, y]")
+        for x_m, y_m in self.path:
+            _require_coordinates(path=x_m)
+            _require_coordinates(path=y_m)
+        require(any(p != self.path[0] for p in self.path), "path", "must not be one point")
+        _require_size("width_m", self.width_m)
+        _require_size("depth_m", self.depth_m)
+        require(0 < self.speed_mps <= MAX_OBSTACLE_SPEED_MPS, "speed_mps",
+                f"must be positive and at most {MAX_OBSTACLE_SPEED_MPS:g} m/s")
+        require(self.start_s >= 0, "start_s", "must not be negative")
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleSpec:
+    """One of several vehicles in the room: its own start and goal, protocol and ports.
+
+    `protocol` absent: the emulator's `--protocol`. `system_id` (MAVLink) and `port_base`
+    (AR.Drone) absent: given by the emulator (file order: 1, 2, ...; its command line's port
+    base plus a stride). `autopilot` absent: the emulator's `--autopilot`, else the
+    `[sim.mavlink]` personality. `solid = false` makes a ghost that nothing sees or hits (a
+    benchmark of many vehicles over one mission)."""
+
+    name: str
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    protocol: str | None = None  # None: the emulator's --protocol
+    autopilot: str | None = None
+    system_id: int | None = None
+    port_base: int | None = None
+    solid: bool = True
+
+    def __post_init__(self) -> None:
+        require(_VEHICLE_NAME.fullmatch(self.name) is not None, "name",
+                "must be 1-32 letters, digits, '_' or '-' (it is part of zenoh keys)")
+        require(self.protocol is None or self.protocol in VEHICLE_PROTOCOLS, "protocol",
+                f"must be one of {', '.join(VEHICLE_PROTOCOLS)}")
+        require(self.autopilot is None or self.autopilot in VEHICLE_AUTOPILOTS, "autopilot",
+                f"must be one of {', '.join(VEHICLE_AUTOPILOTS)}")
+        require(self.system_id is None or 1 <= self.system_id <= 254, "system_id",
+                "must be in 1..254")
+        require(self.port_base is None or 1 <= self.port_base <= 65000, "port_base",
+                "must be in 1..65000")
+        require(self.autopilot is None or self.protocol != "ardrone", "autopilot",
+                "is a MAVLink personality: not with protocol = \"ardrone\"")
+        require(self.system_id is None or self.protocol != "ardrone", "system_id",
+                "is a MAVLink system id: not with protocol = \"ardrone\"")
+        require(self.port_base is None or self.protocol != "mavlink", "port_base",
+                "is an AR.Drone port base: not with protocol = \"mavlink\"")
+
+
+@dataclass(frozen=True, slots=True)
 class Mission:
     """Where the flight starts and ends (room frame, metres) and at what height."""
 
@@ -123,6 +198,13 @@ class Scenario:
     planner: PlannerParams
     source: str
     tables: Mapping[str, Mapping[str, Any]] = field(default_factory=dict, hash=False)
+    moving_obstacles: tuple[MovingObstacle, ...] = ()
+    vehicles: tuple[VehicleSpec, ...] = ()  # empty: the one vehicle of `mission`
+
+    def for_vehicle(self, vehicle: VehicleSpec) -> Scenario:
+        """This room as `vehicle` flies it: its start and goal are the mission's."""
+        mission = Mission(vehicle.start, vehicle.goal, self.mission.altitude_m)
+        return replace(self, mission=mission)
 
     @property
     def known_obstacles(self) -> tuple[Obstacle, ...]:
@@ -165,13 +247,17 @@ def load_scenario(path: str | Path, base_planner: PlannerParams | None = None) -
     sensing = build(Sensing, data.get("sensing", {}), source=source, where="sensing")
     planner = build(PlannerParams, data.get("planner", {}), source=source, where="planner",
                     base=base_planner or PlannerParams())
-    raw_obstacles = data.get("obstacles", [])
-    if not isinstance(raw_obstacles, list):
-        raise ConfigError(f"{source}: key 'obstacles': expected an array of tables "
-                          "([[obstacles]])")
     obstacles = tuple(
         build(Obstacle, table, source=source, where=f"obstacles[{i}]")
-        for i, table in enumerate(raw_obstacles)
+        for i, table in enumerate(_array_of_tables(data, "obstacles", source))
+    )
+    moving = tuple(
+        build(MovingObstacle, table, source=source, where=f"moving_obstacles[{i}]")
+        for i, table in enumerate(_array_of_tables(data, "moving_obstacles", source))
+    )
+    vehicles = tuple(
+        build(VehicleSpec, table, source=source, where=f"vehicles[{i}]")
+        for i, table in enumerate(_array_of_tables(data, "vehicles", source))
     )
     tables: dict[str, Mapping[str, Any]] = {}
     for key in FOREIGN_TABLES:
@@ -180,37 +266,82 @@ def load_scenario(path: str | Path, base_planner: PlannerParams | None = None) -
                 raise ConfigError(f"{source}: [{key}] must be a table")
             tables[key] = MappingProxyType(dict(data[key]))
     scenario = Scenario(name, room, mission, sensing, obstacles, planner, source,
-                        MappingProxyType(tables))
+                        MappingProxyType(tables), moving, vehicles)
     _check_geometry(scenario)
+    _check_moving(scenario)
+    _check_vehicles(scenario)
     return scenario
+
+
+def _array_of_tables(data: Mapping[str, Any], key: str, source: str) -> list[Any]:
+    raw = data.get(key, [])
+    if not isinstance(raw, list):
+        raise ConfigError(f"{source}: key {key!r}: expected an array of tables ([[{key}]])")
+    return raw
 
 
 def _check_geometry(scenario: Scenario) -> None:
     """Cross-table checks: obstacles in the room, start and goal in free space, sensing range."""
-    source, room, margin = scenario.source, scenario.room, scenario.planner.safety_margin_m
+    source, room = scenario.source, scenario.room
     for i, obstacle in enumerate(scenario.obstacles):
         if (obstacle.x_m >= room.x_max_m or obstacle.x_m + obstacle.width_m <= room.x_min_m
                 or obstacle.y_m >= room.y_max_m
                 or obstacle.y_m + obstacle.depth_m <= room.y_min_m):
             raise ConfigError(f"{source}: [obstacles[{i}]] lies entirely outside the room")
     for key in ("start", "goal"):
-        point: Point = getattr(scenario.mission, key)
-        where = f"{source}: [mission] {key}: ({point[0]}, {point[1]})"
-        if not room.contains(point):
-            raise ConfigError(f"{where} is outside the room")
-        wall_gap_m = min(point[0] - room.x_min_m, room.x_max_m - point[0],
-                         point[1] - room.y_min_m, room.y_max_m - point[1])
-        if wall_gap_m < margin:
-            raise ConfigError(f"{where} is within planner.safety_margin_m = {margin} m of a "
-                              "wall")
-        for i, obstacle in enumerate(scenario.obstacles):
-            if obstacle.distance_m(point) < margin:
-                raise ConfigError(f"{where} is inside the safety region of obstacles[{i}] "
-                                  f"(closer than planner.safety_margin_m = {margin} m)")
-    least_range_m = margin + scenario.planner.step_m
+        _check_free(scenario, f"[mission] {key}", getattr(scenario.mission, key))
+    least_range_m = scenario.planner.safety_margin_m + scenario.planner.step_m
     if scenario.unknown_obstacles and scenario.sensing.range_m <= least_range_m:
         raise ConfigError(
             f"{source}: [sensing] range_m: must exceed planner.safety_margin_m + "
             f"planner.step_m = {least_range_m} m, or an obstacle could be inside its safety region "
             "before it is seen"
         )
+
+
+def _check_free(scenario: Scenario, key: str, point: Point) -> None:
+    """A start or goal: in the room, out of every wall's and fixed obstacle's safety region."""
+    room, margin = scenario.room, scenario.planner.safety_margin_m
+    where = f"{scenario.source}: {key}: ({point[0]}, {point[1]})"
+    if not room.contains(point):
+        raise ConfigError(f"{where} is outside the room")
+    wall_gap_m = min(point[0] - room.x_min_m, room.x_max_m - point[0],
+                     point[1] - room.y_min_m, room.y_max_m - point[1])
+    if wall_gap_m < margin:
+        raise ConfigError(f"{where} is within planner.safety_margin_m = {margin} m of a wall")
+    for i, obstacle in enumerate(scenario.obstacles):
+        if obstacle.distance_m(point) < margin:
+            raise ConfigError(f"{where} is inside the safety region of obstacles[{i}] "
+                              f"(closer than planner.safety_margin_m = {margin} m)")
+
+
+def _check_moving(scenario: Scenario) -> None:
+    """Every point of a moving obstacle's path in the room (it walks between them)."""
+    for i, moving in enumerate(scenario.moving_obstacles):
+        for k, point in enumerate(moving.path):
+            if not scenario.room.contains(point):
+                raise ConfigError(f"{scenario.source}: [moving_obstacles[{i}]] path[{k}]: "
+                                  f"({point[0]}, {point[1]}) is outside the room")
+
+
+def _check_vehicles(scenario: Scenario) -> None:
+    """Each vehicle's start and goal free; names, system ids and port bases unique; starts
+    farther apart than two safety margins (two drones cannot take off in one place)."""
+    source, margin = scenario.source, scenario.planner.safety_margin_m
+    for key in ("name", "system_id", "port_base"):
+        seen: dict[object, int] = {}
+        for i, vehicle in enumerate(scenario.vehicles):
+            value = getattr(vehicle, key)
+            if value is not None and value in seen:
+                raise ConfigError(f"{source}: [vehicles[{i}]] {key}: {value!r} is already "
+                                  f"vehicles[{seen[value]}]'s")
+            seen[value] = i
+    for i, vehicle in enumerate(scenario.vehicles):
+        for key in ("start", "goal"):
+            _check_free(scenario, f"[vehicles[{i}]] {key}", getattr(vehicle, key))
+        for j, other in enumerate(scenario.vehicles[:i]):
+            gap_m = math.dist(vehicle.start, other.start)
+            if vehicle.solid and other.solid and gap_m <= 2 * margin:
+                raise ConfigError(
+                    f"{source}: [vehicles[{i}]] start: {gap_m:.3f} m from vehicles[{j}]'s "
+                    f"(must be more than 2 x planner.safety_margin_m = {2 * margin} m)")

@@ -5,7 +5,7 @@ The map of the package (docs/sim_bridge.md tells the whole story):
 - the simulated drone, pure (no sockets, no clock reads): `drone` (`SimDrone`, its
   `VehiclePhase` and `CommandOutcome`), `dynamics` (eq. 1), `world`, `sensors`,
   `range_sensor`, `camera`, `battery`, `disturbances`, `failsafe`, `truth`, `config` (the
-  scenario's `[sim]` table);
+  scenario's `[sim]` table), `fleet` (a scenario's `[[vehicles]]` in one shared world);
 - the time: `clock` (real time or lockstep) and `runner` (the one timeline that steps the
   physics and pumps every adapter at its due time);
 - the protocols, a folder each, the firmware's rules apart from the sockets:

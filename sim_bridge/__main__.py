@@ -9,6 +9,12 @@ It prints where it listens (one `sim_bridge: ...` line each), runs until the mis
 (landed and disarmed after a flight), `--duration-s` simulated seconds pass, or Ctrl-C /
 SIGTERM, then prints the JSON score as its last line. A bad scenario or a busy port is one
 line on stderr and exit status 2.
+
+A scenario with `[[vehicles]]` puts them all in one room (`sim_bridge.fleet`), vehicle k
+(file order, from 0) on the command line's ports plus k (`--mavlink-port`, the port of
+`--mavlink-gcs`, `--camera-port`; 0 stays "any free") or its AR.Drone port base (default
+`--ardrone-port-base` + 10 k); each prints its lines as `sim_bridge: vehicle NAME: ...`, and
+the score is one object per vehicle (`sim_bridge.fleet_score/1`).
 """
 
 from __future__ import annotations
@@ -22,17 +28,19 @@ import math
 import signal
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
 
 from groundstation.cli_args import OneLineParser, port_number, zenoh_endpoint
 from groundstation.errors import GroundstationError, InputError
-from groundstation.scenario import Scenario, load_scenario
+from groundstation.scenario import Scenario, VehicleSpec, load_scenario
 from sim_bridge.camera_server import MjpegServer
 from sim_bridge.clock import LockstepClock, RealTimeClock
 from sim_bridge.config import AUTOPILOTS, SimConfig, sim_config_from_scenario
 from sim_bridge.drone import SimDrone
+from sim_bridge.fleet import FLEET_SCORE_SCHEMA, Fleet
 from sim_bridge.protocols import (
     DEFAULT_PROTOCOL,
     PROTOCOLS,
@@ -46,6 +54,7 @@ from sim_bridge.truth_publisher import TruthPublisher, open_session, score_key, 
 EXIT_BAD_INPUT = 2
 DEFAULT_CAMERA_PORT = 8080
 _LISTEN_ERRNOS = (errno.EADDRINUSE, errno.EADDRNOTAVAIL, errno.EACCES)
+ARDRONE_PORT_STRIDE = 10  # one AR.Drone's ports span base + 4 .. base + 6
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -158,49 +167,121 @@ async def _listen(what: str, opener: Any) -> Any:
         raise
 
 
-async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig) -> int:
-    sim = SimDrone(scenario, config, seed=args.seed, camera=not args.no_camera)
-    runner = Runner(sim)
-    camera: MjpegServer | None = None
-    video: VideoStream | None = None
+@dataclass
+class _Vehicle:
+    """One vehicle on the wire: its drone, its command line, and what serves it."""
+
+    sim: SimDrone
+    args: argparse.Namespace
     endpoint: Endpoint | None = None
+    camera: MjpegServer | None = None
     publisher: TruthPublisher | None = None
+
+
+def _offset_port(port: int, offset: int, what: str) -> int:
+    """A vehicle's port: `port` + its offset (0, any free, stays 0)."""
+    if port == 0:
+        return 0
+    if port + offset > 65535:
+        raise InputError(f"{what} {port} + {offset} for a later vehicle: beyond port 65535")
+    return port + offset
+
+
+def vehicle_args(args: argparse.Namespace, vehicle: VehicleSpec, k: int) -> argparse.Namespace:
+    """The command line as vehicle k of a `[[vehicles]]` scenario sees it: its protocol,
+    autopilot and ports."""
+    host, gcs_port = args.mavlink_gcs
+    base = vehicle.port_base
+    if base is None:
+        base = _offset_port(args.ardrone_port_base, ARDRONE_PORT_STRIDE * k,
+                            "--ardrone-port-base")
+    return argparse.Namespace(**{
+        **vars(args),
+        "protocol": vehicle.protocol or args.protocol,
+        "autopilot": vehicle.autopilot or args.autopilot,
+        "mavlink_port": _offset_port(args.mavlink_port, k, "--mavlink-port"),
+        "mavlink_gcs": (host, _offset_port(gcs_port, k, "--mavlink-gcs")),
+        "camera_port": _offset_port(args.camera_port, k, "--camera-port"),
+        "ardrone_port_base": base,
+    })
+
+
+async def _open(vehicle: _Vehicle, runner: Runner) -> None:
+    """Serve one vehicle: its camera (when its protocol serves MJPEG) and its endpoint."""
+    args, sim = vehicle.args, vehicle.sim
+    protocol = protocol_module(args.protocol)
+    video: VideoStream | None = None
+    if sim.camera is not None and protocol.MJPEG_CAMERA:
+        vehicle.camera = MjpegServer(sim)
+        await _listen(
+            f"camera on 127.0.0.1:{args.camera_port}",
+            vehicle.camera.start("127.0.0.1", args.camera_port),
+        )
+        runner.add(vehicle.camera)
+        video = VideoStream.of_camera(
+            vehicle.camera.stream_uri, sim.camera.model, sim.config.camera.frame_rate_hz
+        )
+    vehicle.endpoint = await _listen(
+        args.protocol, protocol.open_endpoint(args, sim, runner, video)
+    )
+    runner.add(vehicle.endpoint)
+
+
+async def _serve(args: argparse.Namespace, scenario: Scenario, config: SimConfig) -> int:
+    camera = not args.no_camera
+    if scenario.vehicles:
+        fleet = Fleet(scenario, config, seed=args.seed, camera=camera)
+        runner = Runner(fleet)
+        vehicles = [
+            _Vehicle(sim, vehicle_args(args, spec, k))
+            for k, (sim, spec) in enumerate(zip(fleet.drones, scenario.vehicles, strict=True))
+        ]
+    else:
+        sim = SimDrone(scenario, config, seed=args.seed, camera=camera)
+        runner = Runner(sim)
+        vehicles = [_Vehicle(sim, args)]
     session: Any = None
     try:
-        protocol = protocol_module(args.protocol)
-        if sim.camera is not None and protocol.MJPEG_CAMERA:
-            camera = MjpegServer(sim)
-            await _listen(
-                f"camera on 127.0.0.1:{args.camera_port}",
-                camera.start("127.0.0.1", args.camera_port),
-            )
-            runner.add(camera)
-            video = VideoStream.of_camera(
-                camera.stream_uri, sim.camera.model, config.camera.frame_rate_hz
-            )
-        endpoint = await _listen(
-            args.protocol, protocol.open_endpoint(args, sim, runner, video)
-        )
-        runner.add(endpoint)
+        for vehicle in vehicles:
+            await _open(vehicle, runner)
         if args.zenoh_listen or args.zenoh_connect:
             session = await asyncio.to_thread(open_session, args.zenoh_listen, args.zenoh_connect)
-            publisher = TruthPublisher(sim, session)
-            runner.add(publisher)
-        _announce(sim, scenario, endpoint, camera, args)
+            for vehicle in vehicles:
+                vehicle.publisher = TruthPublisher(vehicle.sim, session)
+                runner.add(vehicle.publisher)
+        _announce(scenario, vehicles, args)
         await _run_until_stopped(args, runner)
     finally:
-        score = _final_score(sim, runner, endpoint, camera)
-        if publisher is not None:
-            publisher.publish_score(score)
-            publisher.close()
+        scores = [_final_score(v.sim, runner, v.endpoint, v.camera) for v in vehicles]
+        for vehicle, score in zip(vehicles, scores, strict=True):
+            if vehicle.publisher is not None:
+                vehicle.publisher.publish_score(score)
+                vehicle.publisher.close()
         if session is not None:
             await asyncio.to_thread(session.close)
-        if endpoint is not None:
-            endpoint.close()
-        if camera is not None:
-            await camera.close()
-    print(json.dumps(score), flush=True)
+        for vehicle in vehicles:
+            if vehicle.endpoint is not None:
+                vehicle.endpoint.close()
+            if vehicle.camera is not None:
+                await vehicle.camera.close()
+    result = _fleet_score(scenario, vehicles, scores, runner) if scenario.vehicles else scores[0]
+    print(json.dumps(result), flush=True)
     return 0
+
+
+def _fleet_score(
+    scenario: Scenario, vehicles: list[_Vehicle], scores: list[dict[str, Any]], runner: Runner
+) -> dict[str, Any]:
+    """The score of a `[[vehicles]]` room: one `sim_bridge.score/1` object per vehicle."""
+    return {
+        "schema": FLEET_SCORE_SCHEMA,
+        "scenario": scenario.name,
+        "scenario_file": str(scenario.source),
+        "sim_time_s": round(runner.sim.time_s, 6),
+        "reached_goal": sum(bool(s["reached_goal"]) for s in scores),
+        "collisions": sum(int(s["collisions"]) for s in scores),
+        "vehicles": scores,
+    }
 
 
 async def _run_until_stopped(args: argparse.Namespace, runner: Runner) -> None:
@@ -226,26 +307,22 @@ async def _run_until_stopped(args: argparse.Namespace, runner: Runner) -> None:
                 loop.remove_signal_handler(sig)
 
 
-def _announce(
-    sim: SimDrone,
-    scenario: Scenario,
-    endpoint: Endpoint,
-    camera: MjpegServer | None,
-    args: argparse.Namespace,
-) -> None:
-    vehicle = sim.config.vehicle
-    lines = [f"scenario {scenario.name} ({scenario.source}), seed {sim.seed}, vehicle {vehicle}"]
-    lines += endpoint.describe()
-    if camera is not None:
-        lines.append(f"camera: {camera.stream_uri}")
-    if args.zenoh_listen or args.zenoh_connect:
-        where = ", ".join(
-            [
-                *(f"listen {e}" for e in args.zenoh_listen),
-                *(f"connect {e}" for e in args.zenoh_connect),
-            ]
-        )
-        lines.append(f"zenoh: {truth_key(vehicle)} and {score_key(vehicle)} ({where})")
+def _announce(scenario: Scenario, vehicles: list[_Vehicle], args: argparse.Namespace) -> None:
+    fleet = bool(scenario.vehicles)
+    first = vehicles[0].sim
+    lines = [f"scenario {scenario.name} ({scenario.source}), seed {first.seed}"
+             + ("" if fleet else f", vehicle {first.config.vehicle}")]
+    where = ", ".join(
+        [*(f"listen {e}" for e in args.zenoh_listen), *(f"connect {e}" for e in args.zenoh_connect)]
+    )
+    for vehicle in vehicles:
+        name = vehicle.sim.config.vehicle
+        own = vehicle.endpoint.describe() if vehicle.endpoint is not None else []
+        if vehicle.camera is not None:
+            own.append(f"camera: {vehicle.camera.stream_uri}")
+        if where:
+            own.append(f"zenoh: {truth_key(name)} and {score_key(name)} ({where})")
+        lines += [f"vehicle {name}: {line}" for line in own] if fleet else own
     lines.append("clock: " + ("lockstep" if args.lockstep else "real time"))
     for line in lines:
         print(f"sim_bridge: {line}", flush=True)

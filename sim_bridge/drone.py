@@ -38,7 +38,7 @@ from sim_bridge.failsafe import LinkEvent, LinkWatchdog
 from sim_bridge.range_sensor import RangeScan, RangeSensor
 from sim_bridge.sensors import AttitudeMeasurement, FlowMeasurement, TelemetrySensors
 from sim_bridge.truth import TrajectoryPoint, TruthRecorder
-from sim_bridge.world import World
+from sim_bridge.world import Disc, World
 
 if TYPE_CHECKING:
     from groundstation.scenario import Scenario
@@ -100,14 +100,20 @@ class SimDrone:
         *,
         seed: int | None = None,
         camera: bool = True,
+        world: World | None = None,
+        solid: bool = True,
     ) -> None:
+        """`world`: a room shared with other vehicles (`sim_bridge.fleet`; default: its own);
+        `solid`: false for a ghost that no other vehicle sees or hits."""
         self.scenario = scenario
         self.config = config
         self.seed = config.seed if seed is None else seed
         wind_rng, sensor_rng, range_rng, camera_rng = (
             np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(4)
         )
-        self.world = World.from_scenario(scenario)
+        self.world = World.from_scenario(scenario) if world is None else world
+        self.solid = solid
+        self._shared = world is not None  # alone in its own world, nobody looks for it there
         self.dt_s = config.dt_s
         self._k = 0  # physics steps taken; time is k * dt exactly
         x0, y0 = scenario.mission.start
@@ -118,7 +124,8 @@ class SimDrone:
         self.sensors = TelemetrySensors(config, sensor_rng)
         range_m = config.range_sensor.range_m or scenario.sensing.range_m
         self.range_sensor = (
-            RangeSensor(config.range_sensor, range_m, self.world, range_rng)
+            RangeSensor(config.range_sensor, range_m, self.world, range_rng,
+                        vehicle=config.vehicle)
             if config.range_sensor.enabled
             else None
         )
@@ -134,6 +141,8 @@ class SimDrone:
             scenario.mission.goal,
             config.goal_tolerance_m,
             record_every_steps=round(config.physics_rate_hz / config.truth.record_rate_hz),
+            vehicle=config.vehicle,
+            solid=solid,
         )
         self.phase = VehiclePhase.LANDED
         self.armed = False
@@ -148,6 +157,7 @@ class SimDrone:
         self._battery_failsafe_done = False
         self._landed_at_s = 0.0
         self._state = self.dynamics.state()
+        self._place()
         self.truth.update(0.0, 0.0, self._state, airborne=False)
 
     # ----- time ------------------------------------------------------------------------------
@@ -176,6 +186,7 @@ class SimDrone:
         self.battery.step(self.dt_s, armed=self.armed)
         self._advance_phase()
         self._state = self.dynamics.state()
+        self._place()
         started = self.truth.update(self.time_s, self.dt_s, self._state, airborne=self.airborne)
         for collision in started:
             self._log(
@@ -184,6 +195,14 @@ class SimDrone:
         if started and self.config.crash_on_collision:
             self.crashed = True
             self._touch_down("crashed")
+
+    def _place(self) -> None:
+        """Where the other vehicles of a shared room find this one."""
+        if not self._shared:
+            return
+        p = self._state.pose
+        self.world.place_vehicle(self.config.vehicle, Disc(
+            p.x_m, p.y_m, self.config.disc_radius_m, self.solid and self.airborne))
 
     def _phase_command(self, override: Command | None) -> Command:
         alt = self.dynamics.altitude_m
@@ -365,7 +384,8 @@ class SimDrone:
         return self.sensors.attitude(self._state)
 
     def scan_range(self) -> RangeScan | None:
-        return None if self.range_sensor is None else self.range_sensor.scan(self.pose)
+        return None if self.range_sensor is None else self.range_sensor.scan(
+            self.pose, self.time_s)
 
     def capture_frame(self) -> Frame | None:
         """The bottom camera's frame now (None: no camera, or this frame was dropped)."""
@@ -396,6 +416,11 @@ class SimDrone:
             "in_collision": self.truth.in_collision,
             "collisions": len(self.truth.collisions),
             "battery_pct": round(self.battery.remaining_pct, 3),
+            "moving_obstacles": [
+                {"x_m": b.x_min_m, "y_m": b.y_min_m, "width_m": b.x_max_m - b.x_min_m,
+                 "depth_m": b.y_max_m - b.y_min_m}
+                for b in self.world.moving_boxes_at(self.time_s)
+            ],
         }
 
     def score(self) -> dict[str, Any]:

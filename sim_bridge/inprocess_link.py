@@ -5,7 +5,8 @@ Lockstep (`LockstepEmulator`, `groundstation fly --fast`): no sockets. The groun
 `DroneLink` is the loopback pair's link end (`groundstation.link.loopback`: connect timeout,
 link loss, take-off and landing answered and confirmed, impairments for tests); its vehicle
 end is served by `SimVehicle`, which publishes the `SimDrone`'s telemetry, camera frames and
-range sweeps at their rates and hands the commands to the sticks. Time is `LockstepTime`:
+range sweeps at their rates and hands the commands to the sticks, and keeps the traffic as a
+.tlog of the MAVLink frames it stands for (`sim_bridge.lockstep_tlog`). Time is `LockstepTime`:
 virtual seconds that stand still while anything can still run, then jump to the next thing
 due, be it a sleeper's deadline (the control tick, a timeout) or the emulator's next sample.
 The same seed therefore gives the same flight, many times faster than real time.
@@ -24,6 +25,7 @@ import asyncio
 import heapq
 import itertools
 import math
+from pathlib import Path
 from types import TracebackType
 from typing import Self
 
@@ -34,15 +36,19 @@ from groundstation.link.loopback import (
     LoopbackVehicle,
     loopback_pair,
 )
+from groundstation.link.tlog import TlogWriter
 from groundstation.scenario import Scenario
 from groundstation.types import CameraFrame, Command, FlightState, RangeReading, Telemetry
 from sim_bridge.camera_server import MjpegServer
 from sim_bridge.clock import LockstepClock, RealTimeClock
 from sim_bridge.config import SimConfig
 from sim_bridge.drone import CommandVerdict, SimDrone, VehiclePhase
+from sim_bridge.lockstep_tlog import LockstepTlog
 from sim_bridge.mavlink.endpoint import UdpEndpoint, open_mavlink
 from sim_bridge.protocols import VideoStream
+from sim_bridge.range_sensor import RangeScan
 from sim_bridge.runner import TIME_EPS_S, Runner
+from sim_bridge.sensors import AttitudeMeasurement, FlowMeasurement
 
 SETTLE_YIELDS = 16  # at most this many event-loop rounds let woken tasks run before time moves on
 WATCHER_DRAIN_FRAMES, WATCHER_DRAIN_PERIOD_S = 10, 0.02
@@ -149,6 +155,7 @@ class SimVehicle:
     OBSTACLE_DISTANCE rate, each stamped with the emulator's time. In: every command goes to
     the sticks, every item counts as the ground station's heartbeat (the vehicle's failsafes
     still run), take-off, land and emergency requests are answered like COMMAND_ACK.
+    With `record`, it also keeps the traffic as a .tlog (`sim_bridge.lockstep_tlog`).
     """
 
     def __init__(self, sim: SimDrone, vehicle: LoopbackVehicle) -> None:
@@ -156,6 +163,10 @@ class SimVehicle:
         self.vehicle = vehicle
         rates = sim.config.mavlink
         self._telemetry = _Periodic(rates.attitude_rate_hz)
+        # Not among `next_due_s`: the .tlog's heartbeats ride on the next sample, so that
+        # recording never moves the lockstep's time steps (the same flight with or without).
+        self._heartbeats = _Periodic(rates.heartbeat_rate_hz)
+        self.tlog: LockstepTlog | None = None
         self._frames = _Periodic(sim.config.camera.frame_rate_hz if sim.camera is not None
                                  else 0.0)
         self._ranges = _Periodic(rates.obstacle_distance_rate_hz if sim.range_sensor is not None
@@ -166,9 +177,19 @@ class SimVehicle:
     def next_due_s(self) -> float:
         return min(self._telemetry.due_s, self._frames.due_s, self._ranges.due_s)
 
+    def record(self, tlog: LockstepTlog) -> None:
+        self.tlog = tlog
+        self.vehicle.tlog = tlog.writer
+
     def pump(self, t_s: float) -> None:
+        tlog = self.tlog
+        if tlog is not None and self._heartbeats.take(t_s):
+            tlog.heartbeats(t_s)
         if self._telemetry.take(t_s):
-            self.vehicle.publish_telemetry(self._sample(t_s))
+            attitude, flow = self.sim.measure_attitude(), self.sim.measure_flow()
+            self.vehicle.publish_telemetry(self._sample(t_s, attitude, flow))
+            if tlog is not None:
+                tlog.telemetry(t_s, attitude, flow)
         if self._frames.take(t_s):
             frame = self.sim.capture_frame()
             if frame is not None:
@@ -178,15 +199,19 @@ class SimVehicle:
                                                        frame.index))
                 self.frames_published += 1
         if self._ranges.take(t_s):
-            sweep = self._sweep(t_s)
-            if sweep is not None:
-                self.vehicle.publish_ranges(sweep)
+            scan = self.sim.scan_range()
+            if scan is not None:
+                self.vehicle.publish_ranges(self._sweep(t_s, scan))
+                if tlog is not None:
+                    tlog.ranges(t_s, scan)
 
     async def serve_requests(self) -> None:
         """Answer take-off, land and emergency requests for ever (cancel to stop)."""
         while True:
             request = await self.vehicle.next_request()
             self.sim.note_gcs_heartbeat()
+            if self.tlog is not None:
+                self.tlog.request(self.sim.time_s, request)
             self._answer(request)
 
     def _answer(self, request: LinkRequest) -> None:
@@ -201,14 +226,18 @@ class SimVehicle:
             outcome = sim.disarm(force=True)
         accepted = outcome.verdict is CommandVerdict.ACCEPTED
         self.vehicle.answer(request, accepted=accepted, reason=outcome.reason)
+        if self.tlog is not None:
+            self.tlog.answer(sim.time_s, request, outcome.verdict)
 
     def _on_command(self, command: Command) -> None:
         self.sim.note_gcs_heartbeat()
         self.sim.set_stick(command)
+        if self.tlog is not None:
+            self.tlog.command(self.sim.time_s, command)
 
-    def _sample(self, t_s: float) -> Telemetry:
+    def _sample(self, t_s: float, attitude: AttitudeMeasurement, flow: FlowMeasurement
+                ) -> Telemetry:
         sim = self.sim
-        attitude, flow = sim.measure_attitude(), sim.measure_flow()
         return Telemetry(
             time_s=t_s, roll_rad=attitude.roll_rad, pitch_rad=attitude.pitch_rad,
             yaw_rad=attitude.yaw_rad, altitude_m=flow.ground_distance_m,
@@ -216,10 +245,7 @@ class SimVehicle:
             vz_mps=sim.state.vz_mps, battery_pct=sim.battery.remaining_pct, armed=sim.armed,
             flight_state=FLIGHT_STATE[sim.phase])
 
-    def _sweep(self, t_s: float) -> RangeReading | None:
-        scan = self.sim.scan_range()
-        if scan is None:
-            return None
+    def _sweep(self, t_s: float, scan: RangeScan) -> RangeReading:
         seen = [(b, d) for b, d in zip(scan.bearings_rad, scan.distances_m, strict=True)
                 if d is not None]
         return RangeReading(
@@ -234,10 +260,13 @@ class SimVehicle:
 
 class LockstepEmulator:
     """`async with LockstepEmulator(scenario, config) as emu:` then fly `emu.link` on
-    `emu.clock`. Leaving stops the emulator's tasks (cancel, then await)."""
+    `emu.clock`; with `tlog_path`, the flight's traffic goes there as MAVLink
+    (`sim_bridge.lockstep_tlog`). Leaving stops the emulator's tasks (cancel, then await)
+    and closes the .tlog."""
 
     def __init__(self, scenario: Scenario, config: SimConfig, *, seed: int | None = None,
-                 link_params: LoopbackParams | None = None) -> None:
+                 link_params: LoopbackParams | None = None, tlog_path: Path | None = None
+                 ) -> None:
         self.sim = SimDrone(scenario, config, seed=seed)
         self.runner = Runner(self.sim)
         self.clock = LockstepTime(self.runner)
@@ -247,6 +276,7 @@ class LockstepEmulator:
                                            params=link_params or LoopbackParams())
         self.vehicle = SimVehicle(self.sim, vehicle)
         self.runner.add(self.vehicle)
+        self._tlog_path = tlog_path
         self._tasks: list[asyncio.Task[None]] = []
 
     def runtime_time_s(self, sim_time_s: float) -> float:
@@ -254,6 +284,8 @@ class LockstepEmulator:
         return sim_time_s
 
     async def __aenter__(self) -> Self:
+        if self._tlog_path is not None:
+            self.vehicle.record(LockstepTlog(TlogWriter(self._tlog_path), self.sim))
         loop = asyncio.get_running_loop()
         self._tasks = [loop.create_task(self.clock.run(), name="lockstep-clock"),
                        loop.create_task(self.vehicle.serve_requests(), name="sim-requests")]
@@ -261,7 +293,11 @@ class LockstepEmulator:
 
     async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                         tb: TracebackType | None) -> None:
-        await _stop(self._tasks, failing=exc is not None)
+        try:
+            await _stop(self._tasks, failing=exc is not None)
+        finally:
+            if self.vehicle.tlog is not None:
+                self.vehicle.tlog.close()
 
 
 class RealtimeEmulator:

@@ -3,7 +3,8 @@
 The field of view is centred on the forward axis and cut into `sectors` equal sectors,
 numbered from the left edge clockwise, as OBSTACLE_DISTANCE orders them. Each sector casts
 `rays_per_sector` rays spread evenly across it and reports the nearest hit within range (the
-walls too when `sees_walls`: a range sensor cannot tell a wall from a box). Obstacles are
+walls too when `sees_walls`: a range sensor cannot tell a wall from a box; moving boxes where
+they are at the scan's time, and the other airborne vehicles as discs). Obstacles are
 floor-to-ceiling boxes and the sensor is taken as level.
 """
 
@@ -34,9 +35,16 @@ class RangeSensor:
     """Ray-cast scans of the world from a pose."""
 
     def __init__(
-        self, params: RangeSensorParams, range_m: float, world: World, rng: np.random.Generator
+        self,
+        params: RangeSensorParams,
+        range_m: float,
+        world: World,
+        rng: np.random.Generator,
+        *,
+        vehicle: str = "",
     ) -> None:
         self._params = params
+        self._vehicle = vehicle  # itself: not in its own way
         self._range_m = range_m
         self._world = world
         self._rng = rng
@@ -53,10 +61,12 @@ class RangeSensor:
     def range_m(self) -> float:
         return self._range_m
 
-    def scan(self, pose: Pose) -> RangeScan:
+    def scan(self, pose: Pose, t_s: float = 0.0) -> RangeScan:
+        """The scan from `pose` at simulated time t_s (where the moving boxes are then)."""
         p = self._params
         hits = self._world.ray_distances_m(
-            pose.x_m, pose.y_m, pose.yaw_rad + self._rays, walls=p.sees_walls
+            pose.x_m, pose.y_m, pose.yaw_rad + self._rays, walls=p.sees_walls, t_s=t_s,
+            viewer=self._vehicle,
         )
         nearest = hits.reshape(p.sectors, p.rays_per_sector).min(axis=1)
         seen = nearest <= self._range_m

@@ -1,5 +1,5 @@
-"""Drives the simulated drone and its adapters (MAVLink endpoint, camera server, truth
-publisher) in one time order, from either clock.
+"""Drives the simulated drone (or a fleet of them in one room) and its adapters (MAVLink
+endpoint, camera server, truth publisher) in one time order, from either clock.
 
 Each adapter is `Scheduled`: it says when it next has work (`next_due_s`) and does all work
 due up to a time when `pump(t_s)` is called. `advance_to(t)` steps the physics to each due
@@ -15,6 +15,7 @@ from typing import Protocol
 
 from sim_bridge.clock import LockstepClock, RealTimeClock
 from sim_bridge.drone import SimDrone
+from sim_bridge.fleet import Fleet
 
 MAX_IDLE_S = 0.05  # real time: wake at least this often (failsafes run on sim time)
 LATE_S = 0.02  # real time: a wake-up later than this is counted
@@ -30,7 +31,7 @@ class Scheduled(Protocol):
 class Runner:
     """The emulator's one timeline."""
 
-    def __init__(self, sim: SimDrone) -> None:
+    def __init__(self, sim: SimDrone | Fleet) -> None:
         self.sim = sim
         self._adapters: list[Scheduled] = []
         self._clock: RealTimeClock | LockstepClock | None = None

@@ -1,10 +1,12 @@
 """Ground truth: the true trajectory, collisions, clearance and the figures a flight is scored on.
 
 The drone is a disc of radius r (config `disc_radius_m`) at the true position. Against every
-raw obstacle rectangle and every wall, its clearance is the signed distance from the centre
-minus r; a collision is the onset of a negative clearance with one surface (touching the same
-box for a second counts once; leaving and touching again counts twice). Only airborne time
-counts: a drone standing on the floor cannot hit a box.
+raw obstacle rectangle, every moving box where it is now, every other airborne vehicle (a disc
+of its own radius) and every wall, its clearance is the signed distance from the centre minus
+r; a collision is the onset of a negative clearance with one surface (touching the same box
+for a second counts once; leaving and touching again counts twice). Only airborne time
+counts: a drone standing on the floor cannot hit a box. A ghost (not `solid`) meets no
+vehicle.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ class TrajectoryPoint:
 @dataclass(frozen=True, slots=True)
 class Collision:
     t_s: float
-    surface: str  # "obstacle 2", "wall x_max"
+    surface: str  # "obstacle 2", "moving obstacle 0", "vehicle drone2", "wall x_max"
     x_m: float
     y_m: float
 
@@ -48,8 +50,15 @@ class TruthRecorder:
         goal_xy_m: tuple[float, float],
         goal_tolerance_m: float,
         record_every_steps: int,
+        *,
+        vehicle: str = "",
+        solid: bool = True,
     ) -> None:
         self._world = world
+        self._vehicle = vehicle
+        self._solid = solid
+        self._box_names = [*(f"obstacle {i}" for i in range(len(world.obstacles))),
+                           *(f"moving obstacle {i}" for i in range(len(world.moving)))]
         self._radius = disc_radius_m
         self._goal = goal_xy_m
         self._goal_tolerance = goal_tolerance_m
@@ -62,6 +71,7 @@ class TruthRecorder:
         self.clearance_m = math.inf  # now
         self.min_clearance_m = math.inf
         self.min_obstacle_distance_m = math.inf
+        self.min_vehicle_separation_m = math.inf  # centre to centre, both airborne
         self.min_goal_distance_m = math.inf
         self.goal_distance_m = math.inf
         self.flight_time_s = 0.0
@@ -106,14 +116,26 @@ class TruthRecorder:
         clearance = min(walls) - r
         if clearance < 0:
             contacts.update(f"wall {n}" for n, d in zip(WALL_NAMES, walls, strict=True) if d < r)
-        for i, box in enumerate(self._world.obstacles):
+        boxes = self._world.obstacles
+        if self._world.moving:
+            boxes = (*boxes, *self._world.moving_boxes_at(t_s))
+        for name, box in zip(self._box_names, boxes, strict=True):
             d = box.signed_distance_m(pose.x_m, pose.y_m)
             if d < self.min_obstacle_distance_m:
                 self.min_obstacle_distance_m = d
             if d - r < clearance:
                 clearance = d - r
             if d < r:
-                contacts.add(f"obstacle {i}")
+                contacts.add(name)
+        peers = self._world.others(self._vehicle) if self._solid and self._world.vehicles else ()
+        for name, disc in peers:
+            between = math.hypot(pose.x_m - disc.x_m, pose.y_m - disc.y_m)
+            self.min_vehicle_separation_m = min(self.min_vehicle_separation_m, between)
+            d = between - disc.radius_m
+            if d - r < clearance:
+                clearance = d - r
+            if d < r:
+                contacts.add(f"vehicle {name}")
         self.clearance_m = clearance
         self.min_clearance_m = min(self.min_clearance_m, clearance)
         if not contacts and not self._in_contact:
@@ -147,6 +169,7 @@ class TruthRecorder:
             "collided_with": sorted({c.surface for c in self.collisions}),
             "min_clearance_m": finite(self.min_clearance_m),
             "min_obstacle_distance_m": finite(self.min_obstacle_distance_m),
+            "min_vehicle_separation_m": finite(self.min_vehicle_separation_m),
             "flight_time_s": round(self.flight_time_s, 4),
             "distance_flown_m": round(self.distance_flown_m, 4),
             "max_tilt_deg": round(math.degrees(self.max_tilt_rad), 3),

@@ -64,6 +64,7 @@ LAYERS: dict[str, int] = {
     "groundstation.link.streams": PLUMBING,
     "groundstation.link.mavlink.signing": PLUMBING,  # the key file both MAVLink ends read
     "groundstation.link.loopback": PLUMBING,  # the in-memory pair the in-process emulator uses
+    "groundstation.link.tlog": PLUMBING,  # the .tlog file: the adapter's, and lockstep's
     "groundstation.link": ADAPTERS,
     "groundstation.bus": ADAPTERS,
     "groundstation.runtime": RUNTIME,

@@ -31,6 +31,7 @@ from groundstation.types import (
 
 if TYPE_CHECKING:  # types only: building payloads loads neither the flight core nor numpy
     from groundstation.flight.tick_io import TickSnapshot
+    from groundstation.localization.fix import Fix as FixLike
     from groundstation.planning.geometry import BoxLike
 
 KEY_ROOT = "groundstation"
@@ -39,6 +40,7 @@ PATH = "groundstation.path/1"
 OBSTACLES = "groundstation.obstacles/1"
 EVENT = "groundstation.event/1"
 REPLY = "groundstation.cmd_reply/1"
+CAMERA = "groundstation.camera/1"
 COMMAND_SCHEMAS = {
     "goal": "groundstation.cmd.goal/1",
     "land": "groundstation.cmd.land/1",
@@ -46,7 +48,7 @@ COMMAND_SCHEMAS = {
     "kill": "groundstation.cmd.kill/1",
 }
 
-Topic = Literal["state", "path", "obstacles", "events"]
+Topic = Literal["state", "path", "obstacles", "events", "camera"]
 CommandKind = Literal["goal", "land", "abort", "kill"]
 COMMAND_KINDS: tuple[CommandKind, ...] = ("goal", "land", "abort", "kill")
 KILL_CONFIRMATION = "kill"  # `"confirm": "kill"`: stopping the motors in the air is never a typo
@@ -218,6 +220,25 @@ def event_payload(*, vehicle: str, time_s: float, unix_time_s: float, kind: Even
     return {"schema": EVENT, "vehicle": vehicle, "time_s": _num(time_s, 3),
             "unix_time_s": _num(unix_time_s, 3), "kind": kind, "message": message,
             "details": dict(details or {})}
+
+
+def camera_payload(*, vehicle: str, time_s: float, unix_time_s: float, sequence: int,
+                   width_px: int, height_px: int, jpeg_base64: str, fix: FixLike | None,
+                   tiles: Sequence[tuple[tuple[int, int], Sequence[tuple[float, float]]]],
+                   ) -> dict[str, object]:
+    """A bottom-camera frame as JPEG (base64), the fix read from it and the outlines of the
+    tiles in it, in the image's pixels (u right, v down), at `camera_rate_hz`."""
+    return {"schema": CAMERA, "vehicle": vehicle, "time_s": _num(time_s, 3),
+            "unix_time_s": _num(unix_time_s, 3), "sequence": sequence,
+            "width_px": width_px, "height_px": height_px, "format": "jpeg",
+            "jpeg_base64": jpeg_base64,
+            "fix": None if fix is None else {
+                "x_m": _num(fix.x_m), "y_m": _num(fix.y_m), "yaw_rad": _num(fix.yaw_rad),
+                "altitude_m": _num(fix.altitude_m), "quality": _num(fix.quality, 3),
+                "tile": list(fix.tile), "tiles_seen": fix.tiles_seen},
+            "tiles": [{"code": list(code), "corners_px": [[_num(u, 1), _num(v, 1)]
+                                                          for u, v in corners]}
+                      for code, corners in tiles]}
 
 
 def reply_payload(*, vehicle: str, command: CommandKind, accepted: bool, reason: str = "",

@@ -12,6 +12,7 @@ from typing import Literal
 from groundstation.config import require
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+MAX_CAMERA_RATE_HZ = 15.0  # the tick's rate: the worker reads about one frame a tick
 _ENDPOINT = re.compile(r"(tcp|udp|tls|quic|ws|unixsock-stream)/\S+")
 
 
@@ -30,6 +31,9 @@ class BusParams:
     operator_key_file: str = ""
     command_rate_hz: float = 20.0  # signed commands a second per vehicle, on average ...
     command_burst: int = 5  # ... and at once; beyond, the reply says "rate limited"
+    # Bottom-camera JPEGs a second on groundstation/<vehicle>/camera and in flight.mcap; 0 is
+    # off. Low: each costs a JPEG encode in the localization worker and ~10 KB on the bus.
+    camera_rate_hz: float = 2.0
 
     def __post_init__(self) -> None:
         for key in ("listen", "connect"):
@@ -43,3 +47,5 @@ class BusParams:
         require(0 < self.command_rate_hz < math.inf, "command_rate_hz",
                 "must be a positive number")
         require(self.command_burst > 0, "command_burst", "must be positive")
+        require(0 <= self.camera_rate_hz <= MAX_CAMERA_RATE_HZ, "camera_rate_hz",
+                f"must be in 0..{MAX_CAMERA_RATE_HZ:g} (0: off)")

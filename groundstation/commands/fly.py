@@ -16,9 +16,11 @@ While flying, one status line on stderr (in place on a terminal, a line every fe
 otherwise; `--view` also serves the live map in the browser and prints its address:
 docs/view.md; `--foxglove` serves the flight on Foxglove's live WebSocket protocol:
 docs/mcap.md); at the end the summary, or with `--json` one JSON object (docs/runtime.md).
-The flight log, its `flight.mcap`, the .tlog of a MAVLink link and the Fig. 14-like plot go
-to `--out DIR` (default a fresh folder under `[runtime.log] directory`). The exit status is
-0 whatever the outcome (not reaching the goal is a result); a bad file or argument, an
+The flight log, its `flight.mcap`, the .tlog (of the MAVLink link; with `--fast`, of the
+frames the lockstep traffic stands for, on the virtual clock: docs/runtime.md) and the
+Fig. 14-like plot go to `--out DIR` (default a fresh folder under `[runtime.log]
+directory`). The exit status is 0 whatever the outcome (not reaching the goal is a result);
+a bad file or argument, an
 `--out` that cannot be written, or a drone that cannot be reached within the connect
 timeout, exits 2 with one line saying why, before take-off. Logging never takes the flight
 down (R15): when the flight log, the .tlog, the .mcap or the plot cannot be written during
@@ -51,15 +53,17 @@ import groundstation
 from groundstation.bus.settings import BusParams
 from groundstation.cli_args import zenoh_endpoint
 from groundstation.errors import ConfigError, InputError
+from groundstation.flight.experiment import Experiment
 from groundstation.link.mavlink.params import SCHEME as MAVLINK_SCHEME
 from groundstation.link.mavlink.params import MavlinkParams
 from groundstation.link.registry import LinkRegistry
 from groundstation.link.waiting import EventLoopClock
 from groundstation.ports import Bus, Clock, DroneLink
+from groundstation.runtime.camera_feed import camera_feed
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, TickView, tile_localizer
 from groundstation.runtime.mcap_log import DEFAULT_LIVE, MirroredLogWriter, live_address
-from groundstation.runtime.records import TruePose, truth_records
+from groundstation.runtime.records import TruePose, floor_snapshot, truth_records
 from groundstation.runtime.setup import FlightSetup, load_setup
 from groundstation.runtime.summary import format_summary, summarize
 from groundstation.view import add_port_argument
@@ -106,14 +110,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         f"(default {DEFAULT_LIVE[0]}:{DEFAULT_LIVE[1]}; docs/mcap.md)")
 
 
-def run(args: argparse.Namespace) -> int:
-    if args.link is not None and not args.link.strip():
+def link_uri(link: str | None, *, fast: bool, seed: int | None) -> str:
+    """The URI `--link` names (sim:// without it), checked against `--fast` and `--seed`."""
+    if link is not None and not link.strip():
         raise InputError("--link: an empty URI (leave --link out to fly sim://)")
-    uri = args.link or SIM_URI
-    if args.fast and uri != SIM_URI:
+    uri = link or SIM_URI
+    if fast and uri != SIM_URI:
         raise InputError("--fast flies the in-process emulator (sim://) only")
-    if args.seed is not None and (args.seed < 0 or uri != SIM_URI):
+    if seed is not None and (seed < 0 or uri != SIM_URI):
         raise InputError("--seed takes a non-negative number and applies to sim:// only")
+    return uri
+
+
+def run(args: argparse.Namespace) -> int:
+    uri = link_uri(args.link, fast=args.fast, seed=args.seed)
     setup = load_setup(scenario_path(args.scenario), args.config)
     import cv2  # here, not at the top: `fly --help` stays light
 
@@ -123,8 +133,8 @@ def run(args: argparse.Namespace) -> int:
     if args.view and args.no_zenoh:
         raise InputError("--view draws what the zenoh bus carries: drop --no-zenoh")
     bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen)
-    out = args.out if args.out is not None else _fresh_folder(setup)
-    summary, lost = asyncio.run(_fly_and_record(setup, uri, out, bus=bus, fast=args.fast,
+    out = args.out if args.out is not None else fresh_folder(setup)
+    summary, lost = asyncio.run(fly_and_record(setup, uri, out, bus=bus, fast=args.fast,
                                           seed=args.seed, status=StatusLine(sys.stderr),
                                           view_port=args.view_port if args.view else None,
                                           foxglove=args.foxglove))
@@ -157,7 +167,7 @@ def _bus_params(setup: FlightSetup, listen: list[str] | None) -> BusParams:
         raise InputError(f"--zenoh-listen: {exc}") from None
 
 
-def _fresh_folder(setup: FlightSetup) -> Path:
+def fresh_folder(setup: FlightSetup) -> Path:
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     base = Path(setup.runtime.log.directory) / f"{stamp}-{setup.scenario.name}"
     folder, n = base, 1
@@ -205,9 +215,10 @@ async def _emulator(setup: FlightSetup, *, fast: bool, seed: int | None,
 
     config = sim_config_from_scenario(setup.scenario)
     if fast:
-        lockstep = LockstepEmulator(setup.scenario, config, seed=seed, link_params=LoopbackParams(
-            connect_timeout_s=setup.runtime.connect_timeout_s,
-            link_loss_s=setup.runtime.link_loss_s))
+        lockstep = LockstepEmulator(setup.scenario, config, seed=seed, tlog_path=tlog,
+                                    link_params=LoopbackParams(
+                                        connect_timeout_s=setup.runtime.connect_timeout_s,
+                                        link_loss_s=setup.runtime.link_loss_s))
         async with lockstep:
             yield _Emulated(lockstep, lockstep.link, lockstep.clock)
         return
@@ -224,16 +235,21 @@ def _mavlink_link(uri: str, mavlink: MavlinkParams, setup: FlightSetup,
     return MavlinkUdpLink.from_uri(uri, mavlink, plant=setup.plant, tlog_path=tlog)
 
 
-async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None,
+async def fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusParams | None,
                           fast: bool, seed: int | None, status: StatusLine | None,
-                          view_port: int | None = None, foxglove: tuple[str, int] | None = None
+                          view_port: int | None = None, foxglove: tuple[str, int] | None = None,
+                          experiment: Experiment | None = None
                           ) -> tuple[dict[str, Any], list[str]]:
     """Fly, write the log, the truth (emulator) and the plot; return the summary and what
-    of the flight's record was lost (nothing, normally)."""
+    of the flight's record was lost (nothing, normally). With `experiment`, that is flown
+    in place of the mission's path (`groundstation experiment`)."""
     runtime = setup.runtime
     log_path, plot_path = out / LOG_NAME, out / PLOT_NAME
     writer = _open_log(out, log_path, foxglove)
-    tlog = out / TLOG_NAME if runtime.log.tlog and not fast else None  # MAVLink links only
+    # Every link but the AR.Drone's speaks MAVLink, or stands for it (lockstep: the
+    # emulator's end records the frames it would exchange, on the virtual clock).
+    scheme = uri.split("://", 1)[0]
+    tlog = out / TLOG_NAME if runtime.log.tlog and scheme != "ardrone" else None
     mavlink = MavlinkParams(connect_timeout_s=runtime.connect_timeout_s,
                             link_loss_s=runtime.link_loss_s,
                             takeoff_altitude_m=setup.scenario.mission.altitude_m)
@@ -273,8 +289,11 @@ async def _fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPa
                 log_writer=writer, inline_localization=True if fast else None,
                 header={"link": uri, "mode": "lockstep" if fast else "realtime",
                         "seed": None if emulated is None else emulated.emulator.sim.seed,
-                        "tlog": None if tlog is None else str(tlog)},
-                on_tick=status.show if status is not None else None)
+                        "tlog": None if tlog is None else str(tlog),
+                        "floor": floor_snapshot(setup.localization.pattern)},
+                on_tick=status.show if status is not None else None, experiment=experiment,
+                camera=camera_feed(setup.localization, runtime.zenoh.camera_rate_hz,
+                                   record=writer.mcap.add_camera))
             try:
                 core = await flight.run()
                 if view_port is not None:  # the page gets the last state before the bus closes

@@ -4,6 +4,8 @@ A PDF holds the layout plan, then every tile at true scale with its code, crop m
 placement ticks and the grid spacing (docs/localization.md, "Printing and laying the floor");
 a PNG is an overview of the whole floor with each tile's code. A tile size other than the
 config's scales the whole tile; the config's [localization.pattern] must then say the same.
+`--scenario` prints the floor a scenario flies on (configs/big_room_14m.toml: 29 x 29 tiles of
+the extended code).
 """
 
 from __future__ import annotations
@@ -11,12 +13,13 @@ from __future__ import annotations
 import argparse
 import re
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from matplotlib.backends.backend_pdf import PdfPages
 
 from groundstation.errors import InputError
-from groundstation.localization.pattern import CODES_PER_AXIS, FloorPattern
+from groundstation.localization.pattern import FloorPattern
 from groundstation.localization.settings import load_localization
 from groundstation.localization.sheet import (
     PAGE_SIZES_MM,
@@ -37,10 +40,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="paper size of the PDF (default a4)")
     parser.add_argument("--config", type=Path, metavar="FILE",
                         help="a config with a [localization.pattern] table")
+    parser.add_argument("--scenario", type=Path, metavar="FILE",
+                        help="the floor a scenario flies on (its [localization.pattern] "
+                        "over --config's)")
 
 
 def run(args: argparse.Namespace) -> int:
-    floor = load_localization(args.config).pattern
+    if args.scenario is not None:
+        from groundstation.runtime.setup import load_setup
+
+        floor = load_setup(args.scenario, args.config).localization.pattern
+    else:
+        floor = load_localization(args.config).pattern
     if args.grid is not None:
         floor = _with_grid(floor, args.grid)
     if args.tile_mm is not None:
@@ -82,18 +93,13 @@ def _with_grid(floor: FloorPattern, text: str) -> FloorPattern:
     if match is None:
         raise InputError(f"--grid {text!r}: expected IxJ, e.g. 8x8")
     tiles_x, tiles_y = int(match[1]), int(match[2])
+    limit = floor.tile_code.codes_per_axis
     for count in (tiles_x, tiles_y):
-        if not 1 <= count <= CODES_PER_AXIS:
-            raise InputError(f"--grid {text!r}: each count must be in 1..{CODES_PER_AXIS}")
-    return FloorPattern(
-        tiles_x=tiles_x,
-        tiles_y=tiles_y,
-        spacing_m=floor.spacing_m,
-        tile_side_m=floor.tile_side_m,
-        frame_width_m=floor.frame_width_m,
-        cell_side_m=floor.cell_side_m,
-        cell_gap_m=floor.cell_gap_m,
-    )
+        if not 1 <= count <= limit:
+            raise InputError(
+                f"--grid {text!r}: each count must be in 1..{limit} (code {floor.code!r})"
+            )
+    return replace(floor, tiles_x=tiles_x, tiles_y=tiles_y)
 
 
 def _with_tile_mm(floor: FloorPattern, tile_mm: float) -> FloorPattern:

@@ -52,8 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --view: stop serving S seconds after the flight was played "
                              "(default: serve until Ctrl-C)")
     parser.add_argument("--config", type=Path, metavar="FILE",
-                        help="with --view: the config the flight flew with (its floor's tile "
-                             "grid, which the log does not keep; default the built-in)")
+                        help="with --view: the config whose floor's tile grid to draw (default "
+                             "the log's own, or the built-in for a log without one)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,12 +72,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace, records: list[dict[str, Any]], floor: FloorPattern) -> None:
-    from groundstation.runtime.records import scenario_from_snapshot
+    from groundstation.runtime.records import floor_from_header, scenario_from_snapshot
     from groundstation.view.playback import Playback, timeline
     from groundstation.view.server import ViewServer, room_payload
 
     where = str(args.log)
     scenario = scenario_from_snapshot(records[0]["scenario"], where)
+    floor = (floor_from_header(records[0], where) if args.config is None else None) or floor
     playback = Playback(timeline(records, where), SPEEDS[args.speed])
     server = ViewServer(room_payload(scenario, floor), playback, port=args.view_port)
 

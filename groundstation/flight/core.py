@@ -16,6 +16,10 @@ the flight ended. The runtime reads nothing else of it.
     FOLLOW --a sensed obstacle in the path's corridor--> re-plan --> FOLLOW (or NO_PATH)
     FOLLOW --arrived--> HOVER --arrival_hover_s--> LANDING --landed--> LANDED
     NO_PATH --no_path_land_after_s--> LANDING;  any airborne phase --safety LAND--> LANDING
+    any supervised phase --the plant parts from eq. (1) (flight/health.py)--> HOVER for
+           abort_hover_s --> LANDING (`model_mismatch`)
+    with an `Experiment` (flight/experiment.py): ALTITUDE --ready--> FOLLOW holding its point,
+           each axis's signal added to the hold command --over--> LANDING (`experiment_done`)
     operator: goal (re-plan to it), land (LANDING), abort (ABORT: hold, then LANDING),
               kill (LANDING with the motors stopped: the link's emergency)
 
@@ -36,7 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from itertools import pairwise
 
 from groundstation.control.follower import FollowerStatus, PathFollower
@@ -47,6 +51,8 @@ from groundstation.control.polyline import Polyline
 from groundstation.control.speed_profile import Clearance, sample_arcs_m
 from groundstation.flight.estimator import Estimate, PoseEstimator
 from groundstation.flight.events import EventKind, FlightEvent
+from groundstation.flight.experiment import Experiment
+from groundstation.flight.health import HealthMonitor
 from groundstation.flight.navigator import (
     DesignedPath,
     Navigator,
@@ -90,6 +96,9 @@ from groundstation.types import (
     Telemetry,
 )
 
+SUPERVISED = frozenset({Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH, Phase.ABORT})
+"""The phases the loop flies (`_supervised_command`), where eq. (1) is watched."""
+_COMMAND_FIELD = {"x": "forward", "y": "left", "altitude": "up", "yaw": "yaw_ccw"}
 ACCEPTS_GOALS = frozenset({Phase.CHECKS, Phase.TAKEOFF, Phase.ALTITUDE, Phase.FOLLOW,
                            Phase.HOVER, Phase.NO_PATH})
 _NAN_XY = (math.nan, math.nan)
@@ -118,8 +127,13 @@ class FlightCore:
 
     def __init__(self, scenario: Scenario, params: FlightParams, control: ControlParams,
                  plant: PlantParams, planner: PlannerParams, *, start_s: float,
-                 plan_timer: PlanTimer = no_timer, plan_beside: bool = False) -> None:
+                 plan_timer: PlanTimer = no_timer, plan_beside: bool = False,
+                 experiment: Experiment | None = None) -> None:
         self.scenario = scenario
+        # An identification experiment flown in place of the planned path (flight/experiment.py)
+        self.experiment = experiment
+        self._experiment_s: float | None = None  # when it began
+        self._excited = -1  # the index of the axis under way, -1 holding between axes
         # Plans asked for in the output and answered in a later tick's inputs, the drone
         # holding its position meanwhile (the runtime designs them in a worker thread).
         self.plan_beside = plan_beside
@@ -134,6 +148,9 @@ class FlightCore:
         room, margin = scenario.room, params.safety.geofence_margin_m
         self.fence = Geofence(room.x_min_m + margin, room.x_max_m - margin,
                               room.y_min_m + margin, room.y_max_m - margin)
+        # The velocity against eq. (1) while the loop flies (the supervised phases).
+        self.health = HealthMonitor(params.safety, plant.x, plant.y)
+        self._mismatch_s: float | None = None  # when the plant parted from its model
         self.counters = FlightCounters()
         self.phase = Phase.CHECKS
         self.outcome: str | None = None  # how the mission ended (set once)
@@ -186,6 +203,10 @@ class FlightCore:
         if command is not None and not command.is_finite():
             self.counters.nan_commands += 1
             command = HOVER
+        if command is not None and self.phase in SUPERVISED:
+            self.health.command(now, command.forward, command.left)
+        else:
+            self.health.reset()  # the autopilot flies (take-off, landing): not eq. (1)
         return TickOutput(
             command=command,
             request=self._request,
@@ -245,6 +266,8 @@ class FlightCore:
             self.counters.telemetry_used += 1
             self.estimator.on_telemetry(sample.time_s, sample.vx_body_mps, sample.vy_body_mps,
                                         sample.yaw_rad)
+            if self.phase in SUPERVISED:
+                self.health.velocity(sample.time_s, sample.vx_body_mps, sample.vy_body_mps)
             if self.supervisor is not None:
                 self.supervisor.observe_telemetry(inputs.now_s)
             self.telemetry = sample
@@ -469,13 +492,15 @@ class FlightCore:
         m = self.params.mission
         estimate = self._estimate
         if self.phase is Phase.FOLLOW and not self._recovering and self._pending is None \
-                and self._obstacles_changed \
+                and self._mismatch_s is None and self._obstacles_changed \
                 and self.status is not None \
                 and self.navigator.blocked(self.status.previous_waypoint):
             self._plan(now, "replan")
         verdict = self._assess(now, estimate)
         if verdict.action is Action.LAND:
             self._land(now, "failsafe_" + verdict.reasons[0])
+            return HOVER
+        if self._model_mismatch(now):
             return HOVER
         if LOSS_REASONS.intersection(verdict.reasons):
             self._recovering = True
@@ -487,7 +512,9 @@ class FlightCore:
             self._no_path(now, "no progress along the path")
         command = self._follow(estimate, blind=verdict.action >= Action.HOLD)
         phase, since = self.phase, now - self._phase_since_s
-        if phase is Phase.ALTITUDE:
+        if phase is Phase.FOLLOW and self.experiment is not None:
+            command = self._excite(now, command)
+        elif phase is Phase.ALTITUDE:
             self._altitude(now, estimate, verdict)
         elif phase is Phase.FOLLOW and self._pending is None and self.status is not None \
                 and self.status.arrived:
@@ -509,6 +536,49 @@ class FlightCore:
             return Command(up=command.up if fresh else 0.0)
         return command
 
+    def _excite(self, now: float, hold: Command) -> Command:
+        """The experiment's signal under way on top of the hold command; its end lands."""
+        assert self.experiment is not None and self._experiment_s is not None
+        step = self.experiment.at(now - self._experiment_s)
+        index, value = step if step is not None else (-1, 0.0)
+        if index != self._excited:
+            if self._excited >= 0:
+                axis = self.experiment.signals[self._excited].axis
+                self._event(now, "excitation", f"excitation of {axis} done",
+                            {"axis": axis, "end": True})
+            if index >= 0:
+                axis = self.experiment.signals[index].axis
+                self._event(now, "excitation", f"exciting {axis}",
+                            {"axis": axis, "end": False})
+            self._excited = index
+        if step is None:
+            self._land(now, "experiment_done")
+            return hold
+        if index < 0:
+            return hold
+        field = _COMMAND_FIELD[self.experiment.signals[index].axis]
+        total = min(max(getattr(hold, field) + value, -1.0), 1.0)
+        return replace(hold, **{field: total})
+
+    def _model_mismatch(self, now: float) -> bool:
+        """The plant parted from eq. (1) (`flight.health`): the loop tuned on it is not to
+        be trusted, not even to hold a position. HOVER (the vehicle's own hold) for
+        `abort_hover_s`, then LAND."""
+        if self._mismatch_s is None:
+            report = self.health.report()
+            if not self.params.safety.model_check or self._recovering or not report.mismatch:
+                return False
+            self._mismatch_s = now
+            self._event(now, "model_mismatch", "the plant parts from its model: velocity "
+                        f"prediction error {report.error_rms_mps:.2f} m/s RMS against "
+                        f"{report.motion_rms_mps:.2f} m/s predicted change: hovering, then "
+                        "landing", {"error_rms_mps": report.error_rms_mps,
+                                    "motion_rms_mps": report.motion_rms_mps,
+                                    "phase": self.phase.value})
+        if now - self._mismatch_s >= self.params.mission.abort_hover_s:
+            self._land(now, "model_mismatch")
+        return True
+
     def _altitude(self, now: float, estimate: Estimate | None, verdict: Verdict) -> None:
         m = self.params.mission
         sample = self.telemetry
@@ -516,7 +586,14 @@ class FlightCore:
                  <= m.altitude_tolerance_m)
         if (level and estimate is not None and estimate.fresh and verdict.action is Action.NONE
                 and self._pending is None and self.navigator.free(estimate.x_m, estimate.y_m)):
-            self._plan(now, "plan")
+            if self.experiment is None:
+                self._plan(now, "plan")
+            else:
+                self._experiment_s = now
+                self._hold(self.experiment.hold_xy_m)
+                self._enter(Phase.FOLLOW, now, "experiment: holding "
+                            f"({self.experiment.hold_xy_m[0]:g}, "
+                            f"{self.experiment.hold_xy_m[1]:g}) between the axes' signals")
         elif now - self._phase_since_s > m.altitude_timeout_s:
             why = "no tile fix" if estimate is None or not estimate.fresh else "altitude"
             self._event(now, "failsafe", f"altitude phase timed out ({why})")

@@ -10,12 +10,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
-EventKind = Literal["phase", "replan", "failsafe", "command", "link", "handover"]
+EventKind = Literal["phase", "replan", "failsafe", "command", "link", "handover",
+                    "model_mismatch", "excitation"]
 
 
 @dataclass(frozen=True, slots=True)
 class FlightEvent:
-    """Something that happened: a phase change, a re-plan, a failsafe, a command, the link."""
+    """Something that happened: a phase change, a re-plan, a failsafe, a command, the link,
+    the plant parting from its model, an identification experiment's axis."""
 
     time_s: float  # since the flight started
     kind: EventKind

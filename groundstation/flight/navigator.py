@@ -67,6 +67,7 @@ class PlanRequest:
     planner: PlannerParams
     time_s: float  # since the flight started
     reason: PathReason
+    previous: PlanResult | None = None  # the plan accepted last: its search is repaired
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,7 +83,7 @@ def design(request: PlanRequest, timer: PlanTimer = no_timer) -> PlanAnswer:
     """Run the planner on `request`: pure, and safe in a worker thread."""
     began_s = timer()
     result = plan_path(request.room, list(request.obstacles), request.start, request.goal,
-                       request.planner)
+                       request.planner, previous=request.previous)
     return PlanAnswer(request, result, (timer() - began_s) * 1000.0)
 
 
@@ -136,7 +137,7 @@ class Navigator:
         """What `design` needs for a path from `start` to the goal, as the map is now."""
         self._requests += 1
         return PlanRequest(self._requests, self.scenario.room, (*self.known, *self.sensed),
-                           start, self.goal, self.planner, time_s, reason)
+                           start, self.goal, self.planner, time_s, reason, self.last_plan)
 
     def accept(self, answer: PlanAnswer) -> DesignedPath | None:
         """Keep a designed plan as the current path; None (and `last_plan` says why) when

@@ -10,6 +10,10 @@
 |                               | 1 s / 5 s        | HOVER / LAND (latched)                  |
 | no progress along the path    | < 5 cm in 2 s    | HOVER (the mission reports NO_PATH)     |
 | pose outside the geofence     | at once / 0.5 s  | HOVER / LAND (latched)                  |
+| the plant parts from eq. (1)  | 1.5 s window     | HOVER, then LAND (`model_mismatch`)     |
+
+The last rule is the core's (`flight.health.HealthMonitor`, fed the commands it sends): its
+thresholds are here with the others.
 
 Actions are ordered NONE < HOLD < HOVER < LAND; the strongest one that applies wins, and a
 LAND, once decided, stays. Time is an argument: the supervisor reads no clock.
@@ -52,6 +56,11 @@ class SafetyParams:
     progress_min_m: float = 0.05  # ... and must be at least this
     geofence_margin_m: float = 0.1  # the fence: the room shrunk by this
     breach_land_after_s: float = 0.5  # outside the fence: HOVER, LAND after this
+    model_check: bool = True  # watch the velocity against eq. (1) (flight/health.py)
+    model_horizon_s: float = 0.4  # each velocity sample predicted from the one this long before
+    model_window_s: float = 1.5  # the prediction errors are judged over this
+    model_error_mps: float = 0.1  # mismatch: their RMS above this (noise, hover drift) ...
+    model_error_ratio: float = 0.5  # ... and above this times the RMS change predicted
 
     def __post_init__(self) -> None:
         require(0 < self.fix_hold_after_s < self.fix_hover_after_s < self.fix_land_after_s,
@@ -64,6 +73,10 @@ class SafetyParams:
         require(self.progress_window_s > 0, "progress_window_s", "must be positive")
         require(self.geofence_margin_m >= 0, "geofence_margin_m", "must not be negative")
         require(self.breach_land_after_s >= 0, "breach_land_after_s", "must not be negative")
+        for key in ("model_horizon_s", "model_error_mps", "model_error_ratio"):
+            require(getattr(self, key) > 0, key, "must be positive")
+        require(self.model_window_s > self.model_horizon_s, "model_window_s",
+                "must be longer than model_horizon_s")
 
 
 @dataclass(frozen=True, slots=True)

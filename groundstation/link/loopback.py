@@ -32,6 +32,7 @@ from groundstation.errors import CommandDeniedError, LinkTimeoutError
 from groundstation.link.counters import overwritten_counters
 from groundstation.link.streams import MailboxStreams
 from groundstation.link.tasks import LinkTasks
+from groundstation.link.tlog import TlogWriter
 from groundstation.link.waiting import EventLoopClock, wait_for_flight_state, within
 from groundstation.mailbox import Mailbox
 from groundstation.ports import Clock
@@ -180,6 +181,9 @@ class LoopbackVehicle:
         self._last_command: Command | None = None
         self._requests: asyncio.Queue[LinkRequest] = asyncio.Queue()
         self.commands_received = 0
+        # The .tlog the vehicle's end keeps of the traffic, when it keeps one: its counters
+        # are the link's, as the MAVLink adapter's are (`tlog_frames`, `tlog_frames_lost`).
+        self.tlog: TlogWriter | None = None
 
     def publish_telemetry(self, sample: Telemetry) -> None:
         self.downlink.send(sample)
@@ -301,6 +305,8 @@ class LoopbackLink(MailboxStreams):
         for name, channel in (("uplink", self.uplink), ("downlink", self.downlink)):
             for f in fields(channel.counters):
                 merged[f"{name}_{f.name}"] = getattr(channel.counters, f.name)
+        if self._vehicle.tlog is not None:
+            merged |= self._vehicle.tlog.counters()
         return merged
 
     async def _request(self, kind: RequestKind, deadline_s: float) -> None:

@@ -3,6 +3,7 @@
     grey -> adaptive threshold -> contours -> convex quads                     (quads.py)
          -> sub-pixel corners (corners.py) -> homography (homography.py)
          -> 9 x 9 sites -> certain colours -> one orientation -> code (eq. 2) (reader.py)
+            (11 x 11 sites and four check bits for the extended code, pattern.py)
          -> tilt-corrected corner offsets -> pose per candidate                (pose.py)
          -> candidates cross-checked -> one fit over all of them -> Fix
 

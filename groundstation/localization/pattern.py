@@ -7,6 +7,8 @@ white, cols 1 and 2 one black bar that also fills the gap between them). A black
 
     x = x0 + 2 x1 + 4 x2,    y = y0 + 2 y1 + 4 y2                            (eq. 2)
 
+That is the default code, "paper". For larger rooms the "extended" code keeps the frame and
+the bar and carries 5 bits per axis and 4 check bits in 4 x 4 cells (`EXTENDED_CODE`).
 Every black area of a tile is an axis-aligned rectangle (`black_rectangles_m`): the renderer,
 the printable sheet and the detector's sampling template are all derived from that one list.
 """
@@ -14,62 +16,136 @@ the printable sheet and the detector's sampling template are all derived from th
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
-import numpy as np
-from numpy.typing import NDArray
+from dataclasses import dataclass, replace
 
 from groundstation.config import require
 
-BITS_PER_AXIS = 3
-CODES_PER_AXIS = 2**BITS_PER_AXIS  # 8: the largest grid one code can address
+Cell = tuple[int, int]
+"""(row, col) of a cell: row 0 at the top (+v), col 0 at the left (-u)."""
 
-TileCells = tuple[tuple[bool, bool, bool], tuple[bool, bool, bool], tuple[bool, bool, bool]]
-"""3 x 3 cells, row 0 at the top (+v), col 0 at the left (-u); True is black."""
+TileCells = tuple[tuple[bool, ...], ...]
+"""n x n cells, row 0 at the top (+v), col 0 at the left (-u); True is black."""
 
 Rect = tuple[float, float, float, float]
 """An axis-aligned rectangle (u_min, v_min, u_max, v_max) in metres, tile coordinates."""
 
-ORIENTATION_ROW: tuple[bool, bool, bool] = (False, True, True)
-"""Row 2 of every tile: col 0 white, cols 1-2 covered by the orientation bar."""
 
+@dataclass(frozen=True)
+class TileCode:
+    """A tile family: where each bit of (i, j) and each check bit sits among n x n cells.
 
-def encode_tile(i: int, j: int) -> TileCells:
-    """The 3 x 3 cells of tile (i, j), i and j in 0..7 (eq. 2); row 2 is the bar's row."""
-    for name, value in (("i", i), ("j", j)):
-        if not 0 <= value < CODES_PER_AXIS:
-            raise ValueError(f"tile index {name}={value} outside 0..{CODES_PER_AXIS - 1}")
-    x_bits = (bool(i & 1), bool(i & 2), bool(i & 4))
-    y_bits = (bool(j & 1), bool(j & 2), bool(j & 4))
-    return (x_bits, y_bits, ORIENTATION_ROW)
-
-
-BIT_WEIGHTS = (1, 2, 4)
-"""2^0, 2^1, 2^2 of eq. (2), for x0 x1 x2 (and y0 y1 y2) in cols 0, 1, 2."""
-
-
-def code_from_bits(x_bits: NDArray[np.bool_], y_bits: NDArray[np.bool_]) -> NDArray[np.intp]:
-    """Eq. (2) over arrays: bits (..., 3) in cols 0..2 -> codes (..., 2) as (i, j)."""
-    weights = np.array(BIT_WEIGHTS, dtype=np.intp)
-    return np.stack([x_bits.astype(np.intp) @ weights, y_bits.astype(np.intp) @ weights], axis=-1)
-
-
-def decode_cells(cells: object) -> tuple[int, int] | None:
-    """Read (i, j) from 3 x 3 cells (True is black), or None unless row 2 is the bar's row.
-
-    `cells` must already be in the tile's own orientation; anything that is not a 3 x 3
-    grid of booleans is None.
+    Every family keeps the paper's frame and its orientation bar over the last two cells of
+    the bottom row (the one black gap between cells); every cell that carries no bit is white.
+    Check bit k is the parity of the data bits whose `check_columns` entry has bit k set, so
+    a reading is valid only when every check holds.
     """
+
+    name: str
+    cells_per_side: int
+    x_cells: tuple[Cell, ...]
+    """Cells of x0, x1, ...: x = sum of 2^m x_m (eq. 2)."""
+    y_cells: tuple[Cell, ...]
+    check_cells: tuple[Cell, ...] = ()
+    check_columns: tuple[int, ...] = ()
+    """Per data bit (x bits, then y bits): the checks it takes part in, one bit each."""
+
+    @property
+    def bits_per_axis(self) -> int:
+        return len(self.x_cells)
+
+    @property
+    def codes_per_axis(self) -> int:
+        """The largest grid one code can address along each axis."""
+        return 1 << self.bits_per_axis
+
+    @property
+    def data_cells(self) -> tuple[Cell, ...]:
+        """Every cell that carries a bit: x bits, y bits, then check bits."""
+        return (*self.x_cells, *self.y_cells, *self.check_cells)
+
+    @property
+    def bar_cells(self) -> tuple[Cell, Cell]:
+        """The two cells under the orientation bar: the bottom row's last two."""
+        last = self.cells_per_side - 1
+        return (last, last - 1), (last, last)
+
+    def bits(self, i: int, j: int) -> tuple[bool, ...]:
+        """The data cells' colours for code (i, j), in `data_cells` order."""
+        for name, value in (("i", i), ("j", j)):
+            if not 0 <= value < self.codes_per_axis:
+                raise ValueError(
+                    f"tile index {name}={value} outside 0..{self.codes_per_axis - 1}"
+                )
+        n = self.bits_per_axis
+        data = [bool(i >> m & 1) for m in range(n)] + [bool(j >> m & 1) for m in range(n)]
+        if not self.check_cells:
+            return tuple(data)
+        pairs = list(zip(data, self.check_columns, strict=True))
+        checks = [
+            sum(bit for bit, column in pairs if column >> k & 1) % 2 == 1
+            for k in range(len(self.check_cells))
+        ]
+        return (*data, *checks)
+
+
+PAPER_CODE = TileCode(
+    name="paper",
+    cells_per_side=3,
+    x_cells=((0, 0), (0, 1), (0, 2)),
+    y_cells=((1, 0), (1, 1), (1, 2)),
+)
+"""The seed paper's tile (Fig. 4): 3 x 3 cells, 3 bits per axis, no check bit."""
+
+EXTENDED_CODE = TileCode(
+    name="extended",
+    cells_per_side=4,
+    x_cells=((0, 0), (0, 1), (0, 2), (0, 3), (2, 0)),
+    y_cells=((1, 0), (1, 1), (1, 2), (1, 3), (2, 1)),
+    check_cells=((2, 2), (2, 3), (3, 0), (3, 1)),
+    # Distinct columns of weight >= 2 (a shortened Hamming code, distance 3): any one or two
+    # flipped cells leave a check broken, so they are refused, never read as another code.
+    check_columns=(0b0011, 0b0101, 0b0110, 0b1001, 0b1010,
+                   0b1100, 0b0111, 0b1011, 0b1101, 0b1110),
+)
+"""4 x 4 cells: 5 bits per axis (32 x 32 tiles, 15.5 m at 0.5 m) and 4 check bits."""
+
+TILE_CODES = {code.name: code for code in (PAPER_CODE, EXTENDED_CODE)}
+
+BITS_PER_AXIS = PAPER_CODE.bits_per_axis
+CODES_PER_AXIS = PAPER_CODE.codes_per_axis  # 8: the largest grid the paper's code addresses
+
+ORIENTATION_ROW: tuple[bool, bool, bool] = (False, True, True)
+"""Row 2 of every paper tile: col 0 white, cols 1-2 covered by the orientation bar."""
+
+
+def encode_tile(i: int, j: int, code: TileCode = PAPER_CODE) -> TileCells:
+    """The n x n cells of tile (i, j) (eq. 2 and the code's checks), the bar's cells black."""
+    n = code.cells_per_side
+    grid = [[False] * n for _ in range(n)]
+    for (row, col), black in zip(code.data_cells, code.bits(i, j), strict=True):
+        grid[row][col] = black
+    for row, col in code.bar_cells:
+        grid[row][col] = True
+    return tuple(tuple(row) for row in grid)
+
+
+def decode_cells(cells: object, code: TileCode = PAPER_CODE) -> tuple[int, int] | None:
+    """Read (i, j) from n x n cells (True is black), or None unless they are a valid tile.
+
+    `cells` must already be in the tile's own orientation; anything that is not an n x n
+    grid of booleans, a wrong bar or white cell, or a broken check bit is None.
+    """
+    n = code.cells_per_side
     try:
         rows = [[bool(c) for c in row] for row in cells]  # type: ignore[attr-defined]
     except TypeError:
         return None
-    if len(rows) != 3 or any(len(row) != 3 for row in rows):
+    if len(rows) != n or any(len(row) != n for row in rows):
         return None
-    if tuple(rows[2]) != ORIENTATION_ROW:
-        return None
-    i, j = code_from_bits(np.array(rows[0]), np.array(rows[1]))
-    return int(i), int(j)
+    weights = [1 << m for m in range(code.bits_per_axis)]
+    i = sum(w for w, (r, c) in zip(weights, code.x_cells, strict=True) if rows[r][c])
+    j = sum(w for w, (r, c) in zip(weights, code.y_cells, strict=True) if rows[r][c])
+    return (i, j) if encode_tile(i, j, code) == tuple(tuple(row) for row in rows) else None
 
 
 @dataclass(frozen=True)
@@ -88,28 +164,39 @@ class FloorPattern:
     cell_side_m: float = 0.040
     cell_gap_m: float = 0.010
     """White gap between neighbouring cells and between the outer cells and the frame."""
+    code: str = "paper"
+    """The tile family: "paper" (3 x 3 cells, 8 x 8 tiles) or "extended" (4 x 4, 32 x 32)."""
 
     def __post_init__(self) -> None:
+        require(self.code in TILE_CODES, "code", f"must be one of {sorted(TILE_CODES)}")
+        limit = self.tile_code.codes_per_axis
         for name in ("tiles_x", "tiles_y"):
             count = getattr(self, name)
             require(
-                1 <= count <= CODES_PER_AXIS, name, f"must be in 1..{CODES_PER_AXIS} (3 bits)"
+                1 <= count <= limit,
+                name,
+                f"must be in 1..{limit} ({self.tile_code.bits_per_axis} bits, code {self.code!r})",
             )
         for name in ("spacing_m", "tile_side_m", "frame_width_m", "cell_side_m", "cell_gap_m"):
             value = getattr(self, name)
             require(math.isfinite(value) and value > 0, name, "must be a positive length")
-        inner_m = 2 * self.frame_width_m + 4 * self.cell_gap_m + 3 * self.cell_side_m
+        n = self.tile_code.cells_per_side
+        inner_m = 2 * self.frame_width_m + (n + 1) * self.cell_gap_m + n * self.cell_side_m
         require(
             math.isclose(inner_m, self.tile_side_m, rel_tol=1e-9, abs_tol=1e-12),
             "tile_side_m",
-            "must equal 2 * frame_width_m + 4 * cell_gap_m + 3 * cell_side_m "
-            f"({inner_m:g} m)",
+            f"must equal 2 * frame_width_m + {n + 1} * cell_gap_m + {n} * cell_side_m "
+            f"({inner_m:g} m, code {self.code!r})",
         )
         require(
             self.spacing_m > self.tile_side_m,
             "spacing_m",
             "must exceed tile_side_m (tiles may not touch)",
         )
+
+    @property
+    def tile_code(self) -> TileCode:
+        return TILE_CODES[self.code]
 
     @property
     def white_side_m(self) -> float:
@@ -147,7 +234,8 @@ class FloorPattern:
 
     def cell_centre_m(self, row: int, col: int) -> tuple[float, float]:
         """Tile coordinates (u, v) of the centre of cell (row, col)."""
-        return (col - 1) * self.cell_pitch_m, (1 - row) * self.cell_pitch_m
+        middle = (self.tile_code.cells_per_side - 1) / 2
+        return (col - middle) * self.cell_pitch_m, (middle - row) * self.cell_pitch_m
 
     def black_rectangles_m(self, i: int, j: int) -> list[Rect]:
         """The black areas of tile (i, j) as non-overlapping rectangles in tile coordinates."""
@@ -160,15 +248,16 @@ class FloorPattern:
             (a - w, -a + w, a, a - w),  # right strip
         ]
         half_cell = self.cell_side_m / 2
+        code = self.tile_code
         cells: list[Rect] = []
-        for row, bits in enumerate(encode_tile(i, j)[:2]):
-            for col, black in enumerate(bits):
-                if black:
-                    u, v = self.cell_centre_m(row, col)
-                    cells.append((u - half_cell, v - half_cell, u + half_cell, v + half_cell))
-        # The bar: cells (2, 1) and (2, 2) and the gap between them, one rectangle.
-        u1, v2 = self.cell_centre_m(2, 1)
-        u2, _ = self.cell_centre_m(2, 2)
+        for (row, col), black in zip(code.data_cells, code.bits(i, j), strict=True):
+            if black:
+                u, v = self.cell_centre_m(row, col)
+                cells.append((u - half_cell, v - half_cell, u + half_cell, v + half_cell))
+        # The bar: the bottom row's last two cells and the gap between them, one rectangle.
+        (row, first), (_, last) = code.bar_cells
+        u1, v2 = self.cell_centre_m(row, first)
+        u2, _ = self.cell_centre_m(row, last)
         bar = (u1 - half_cell, v2 - half_cell, u2 + half_cell, v2 + half_cell)
         return [*frame, *cells, bar]
 
@@ -182,10 +271,8 @@ class FloorPattern:
     def scaled_to(self, tile_side_m: float) -> FloorPattern:
         """The same layout with every tile dimension scaled to a new outer side."""
         k = tile_side_m / self.tile_side_m
-        return FloorPattern(
-            tiles_x=self.tiles_x,
-            tiles_y=self.tiles_y,
-            spacing_m=self.spacing_m,
+        return replace(
+            self,
             tile_side_m=tile_side_m,
             frame_width_m=self.frame_width_m * k,
             cell_side_m=self.cell_side_m * k,

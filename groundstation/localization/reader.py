@@ -16,6 +16,9 @@ side of its level; anything else and the tile is not read.
 The orientation is then the one rotation of the four under which the structure matches: only
 the gap inside the bar is black among the twelve gaps between cells, so one rotation at most
 fits (a mirrored image fits none). Only then are the six data bits read (eq. 2).
+
+Figures above are the paper's code (81 = 9 x 9 sites). The extended code's 4 x 4 cells give
+11 x 11 sites, 14 data cells and 4 check bits: a reading whose checks fail is not read.
 """
 
 from __future__ import annotations
@@ -30,21 +33,25 @@ from numpy.typing import NDArray
 from groundstation.localization import homography
 from groundstation.localization.camera import FloatArray
 from groundstation.localization.grey_input import GreyImage
-from groundstation.localization.pattern import BIT_WEIGHTS, FloorPattern
+from groundstation.localization.pattern import FloorPattern
 
-SITES = 9
 CLUSTER = ((0.0, 0.0), (-0.4, -0.4), (0.4, -0.4), (-0.4, 0.4), (0.4, 0.4))
 """A site's samples: its centre and four points towards its corners, as fractions of the
 half-extent of the site's region along u and v."""
 CLUSTER_SIZE = len(CLUSTER)
-DATA_SITES = tuple((2 + 2 * row, 2 + 2 * col) for row in range(2) for col in range(3))
-CELL_SITES = tuple((2 + 2 * row, 2 + 2 * col) for row in range(3) for col in range(3))
+
+
+def cell_site(row: int, col: int) -> tuple[int, int]:
+    """The site (row, col) of cell (row, col): cells lie on the even sites from 2."""
+    return 2 + 2 * row, 2 + 2 * col
 
 
 @dataclass(frozen=True)
 class SiteLayout:
     """The sampling pattern of one tile in tile coordinates, and what each site should be."""
 
+    sites: int
+    """Sites along each axis: 2 n + 3 for n x n cells (9 for the paper's tile)."""
     points: FloatArray
     """(9 * 81, 2) samples, cluster-point-major: point k of every site, then point k + 1."""
     mismatch_weights: FloatArray
@@ -52,6 +59,9 @@ class SiteLayout:
     mismatch_offsets: FloatArray
     code_weights: FloatArray
     """(81, 8) black sites @ it = (i, j) of eq. (2) under each of the four rotations."""
+    check_weights: FloatArray
+    """(81, 4 * checks) black sites @ it, mod 2 = each check's parity under each rotation
+    (all zero on a valid tile; no columns for the paper's code)."""
     cells: NDArray[np.intp]
     """(9,) flat site indices of the nine cells (the same set under any rotation)."""
     in_gap: NDArray[np.bool_]
@@ -62,22 +72,17 @@ class SiteLayout:
 
 
 def _site_positions(floor: FloorPattern) -> tuple[FloatArray, FloatArray]:
-    """Centres and half-extents of the 9 site columns along u (the rows mirror them on v)."""
+    """Centres and half-extents of the 2 n + 3 site columns along u (rows mirror them on v):
+    the frame, the gap next to it, then cells and the gaps between them, gap, frame."""
+    n = floor.tile_code.cells_per_side
     outer = floor.tile_side_m / 2
     frame_centre = outer - floor.frame_width_m / 2
     gap_centre = floor.white_side_m / 2 - floor.cell_gap_m / 2
-    pitch = floor.cell_pitch_m
-    centres = np.array(
-        [-frame_centre, -gap_centre, -pitch, -pitch / 2, 0.0, pitch / 2, pitch, gap_centre,
-         frame_centre]
-    )
+    inner = floor.cell_pitch_m / 2 * (np.arange(2 * n - 1) - (n - 1))  # cells and gaps
+    centres = np.concatenate([[-frame_centre, -gap_centre], inner, [gap_centre, frame_centre]])
     f, g, c = floor.frame_width_m / 2, floor.cell_gap_m / 2, floor.cell_side_m / 2
-    halves = np.array([f, g, c, g, c, g, c, g, f])
+    halves = np.array([f] + [g, c] * n + [g, f])
     return centres, halves
-
-
-GAP_INDICES = (1, 3, 5, 7)
-"""Site indices (on either axis) that lie in a white gap, 10 mm across by default."""
 
 
 def _plane_fit(u: FloatArray, v: FloatArray, mask: NDArray[np.bool_], scale: float) -> FloatArray:
@@ -91,55 +96,66 @@ def _plane_fit(u: FloatArray, v: FloatArray, mask: NDArray[np.bool_], scale: flo
 
 @lru_cache(maxsize=16)
 def site_layout(floor: FloorPattern) -> SiteLayout:
-    """The 9 x 9 site grid for `floor`'s tiles, derived from its geometry."""
+    """The site grid for `floor`'s tiles (9 x 9 for the paper's), from its geometry."""
+    code = floor.tile_code
     centres, halves = _site_positions(floor)
-    u = np.broadcast_to(centres[None, :], (SITES, SITES))
-    v = np.broadcast_to(-centres[:, None], (SITES, SITES))
+    sites = centres.size
+    in_gap_1d = np.arange(sites) % 2 == 1  # the odd sites lie in a white gap
+    u = np.broadcast_to(centres[None, :], (sites, sites))
+    v = np.broadcast_to(-centres[:, None], (sites, sites))
     # Across a gap the cluster stays on the gap's centre line (the gap is a few pixels wide);
     # along it, and in cells and the frame, it spreads over the site's region.
     spread = halves.copy()
-    spread[list(GAP_INDICES)] = 0.0
+    spread[in_gap_1d] = 0.0
     fractions = np.array(CLUSTER)  # (CLUSTER_SIZE, 2): along u, along v
     pu = u[None] + fractions[:, 0, None, None] * spread[None, None, :]
     pv = v[None] - fractions[:, 1, None, None] * spread[None, :, None]
     # Cluster-point-major: point k of every site, then point k + 1 (statistics over axis 0).
     points = np.stack([pu, pv], axis=-1).reshape(-1, 2)
-    templates = np.array(
-        [
-            [[floor.is_black_m(i, j, u[r, c], v[r, c]) for c in range(SITES)] for r in range(SITES)]
-            for i, j in ((0, 0), (7, 7))
-        ]
+    # Tile (0, 0) has every data cell white (its check bits too): the rest is structure.
+    template = np.array(
+        [[floor.is_black_m(0, 0, u[r, c], v[r, c]) for c in range(sites)] for r in range(sites)]
     )
-    structure = templates[0] == templates[1]
-    for site in DATA_SITES:
-        structure[site] = False
-    frame = np.zeros((SITES, SITES), dtype=bool)
+    structure = np.ones((sites, sites), dtype=bool)
+    for cell in code.data_cells:
+        structure[cell_site(*cell)] = False
+    frame = np.zeros((sites, sites), dtype=bool)
     frame[[0, -1], :] = True
     frame[:, [0, -1]] = True
-    always_white = structure & ~templates[0] & ~frame
+    always_white = structure & ~template & ~frame
     # np.rot90(grid, k)[r, c] is the candidate's site seen at (r, c) of a tile turned k times.
-    index = np.arange(SITES * SITES).reshape(SITES, SITES)
+    index = np.arange(sites * sites).reshape(sites, sites)
     turned = np.stack([np.rot90(index, k) for k in range(4)]).reshape(4, -1)
-    expected = templates[0][structure].astype(np.float64)  # 1 = black
+    expected = template[structure].astype(np.float64)  # 1 = black
     # mismatches = sum over structure of b (1 - e) + (1 - b) e = b . (1 - 2 e) + sum(e).
-    mismatch_weights = np.zeros((SITES * SITES, 4))
-    code_weights = np.zeros((SITES * SITES, 4, 2))
-    flat_data = [r * SITES + c for r, c in DATA_SITES]
+    mismatch_weights = np.zeros((sites * sites, 4))
+    code_weights = np.zeros((sites * sites, 4, 2))
+    checks = len(code.check_cells)
+    check_weights = np.zeros((sites * sites, 4, checks))
+    flat = [r * sites + c for r, c in (cell_site(*cell) for cell in code.data_cells)]
+    bits = code.bits_per_axis
+    powers = 2 ** np.arange(bits)
     for k in range(4):
         mismatch_weights[turned[k][structure.ravel()], k] = 1 - 2 * expected
-        data = turned[k][flat_data]
-        code_weights[data[:3], k, 0] = BIT_WEIGHTS  # x0 x1 x2 -> i (eq. 2)
-        code_weights[data[3:], k, 1] = BIT_WEIGHTS  # y0 y1 y2 -> j
+        data = turned[k][flat]
+        code_weights[data[:bits], k, 0] = powers  # x bits -> i (eq. 2)
+        code_weights[data[bits : 2 * bits], k, 1] = powers  # y bits -> j
+        for check in range(checks):
+            members = [m for m, column in enumerate(code.check_columns) if column >> check & 1]
+            check_weights[data[members], k, check] = 1.0
+            check_weights[data[2 * bits + check], k, check] = 1.0
+    every_cell = range(code.cells_per_side)
+    cells = [cell_site(r, c) for r in every_cell for c in every_cell]
     scale = floor.tile_side_m / 2
     return SiteLayout(
+        sites=sites,
         points=points,
         mismatch_weights=mismatch_weights,
         mismatch_offsets=np.full(4, expected.sum()),
-        code_weights=code_weights.reshape(SITES * SITES, 8),
-        cells=np.array([r * SITES + c for r, c in CELL_SITES]),
-        in_gap=np.array(
-            [r in GAP_INDICES or c in GAP_INDICES for r in range(SITES) for c in range(SITES)]
-        ),
+        code_weights=code_weights.reshape(sites * sites, 8),
+        check_weights=check_weights.reshape(sites * sites, 4 * checks),
+        cells=np.array([r * sites + c for r, c in cells]),
+        in_gap=(in_gap_1d[:, None] | in_gap_1d[None, :]).ravel(),
         references=np.concatenate(
             [_plane_fit(u, v, frame, scale), _plane_fit(u, v, always_white, scale)], axis=1
         ),
@@ -195,10 +211,10 @@ def read_tiles(
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0,
-    ).reshape(n, CLUSTER_SIZE, SITES * SITES)
+    ).reshape(n, CLUSTER_SIZE, layout.sites**2)
     means = samples.sum(axis=1, dtype=np.float64) * (1.0 / CLUSTER_SIZE)  # (N, 81)
     references = means @ layout.references  # black plane then white plane, at each site
-    black, white = references[:, : SITES * SITES], references[:, SITES * SITES :]
+    black, white = references[:, : layout.sites**2], references[:, layout.sites**2 :]
     contrast = white - black
     level = np.where(layout.in_gap, gap_level, 0.5)
     margin_level = np.where(layout.in_gap, gap_margin, decision_margin)
@@ -216,6 +232,9 @@ def read_tiles(
     turns = np.argmax(fits, axis=1)
     codes = np.rint(black_sites @ layout.code_weights).astype(np.intp).reshape(n, 4, 2)
     codes = codes[np.arange(n), turns]
+    if layout.check_weights.size:
+        parity = np.rint(black_sites @ layout.check_weights).astype(np.intp).reshape(n, 4, -1)
+        readable &= (parity[np.arange(n), turns] % 2 == 0).all(axis=1)
     readable &= (codes[:, 0] < floor.tiles_x) & (codes[:, 1] < floor.tiles_y)
     cell_contrast = np.maximum(contrast[:, layout.cells], 1e-9)
     margin = (np.abs(means - middle)[:, layout.cells] / cell_contrast).min(axis=1)

@@ -8,6 +8,8 @@ texels exactly (one cv2.warpPerspective); a camera with distortion, or a view th
 horizon, goes through cv2.remap with one ray per pixel instead. The image is rendered at twice
 the resolution and box-filtered down (each pixel integrates its footprint, as a sensor does),
 from a texture level whose texels are no larger than the supersampled pixel's footprint.
+A floor wider than `WINDOW_TEXELS` texels at that level (a 14 m floor at 1 mm) is not
+rasterised whole: the view is rendered from the window of that many texels nearest the camera.
 """
 
 from __future__ import annotations
@@ -152,6 +154,51 @@ def _texture_level(floor: FloorPattern, shading: FloorShading, level: int) -> Fl
 
 MAX_TEXTURE_LEVEL = 6
 
+WINDOW_TEXELS = 4096
+"""Largest side of a texture rasterised at once (16 MB): 4.1 m of floor at 1 mm."""
+WINDOW_STEP = WINDOW_TEXELS // 4
+"""Windows start this many texels apart, so the camera is within 1/8 side of one's centre
+and that window holds every floor point up to 3/8 side (1.5 m at 1 mm) from below it."""
+
+
+@lru_cache(maxsize=6)
+def _texture_window(
+    floor: FloorPattern, shading: FloorShading, level: int, start: tuple[int, int]
+) -> FloorTexture:
+    """Texels start .. start + WINDOW_TEXELS of the whole floor's level (same texel grid)."""
+    texel = shading.finest_texel_m * 2**level
+    x_min, _, _, y_max = floor.extent_m()
+    left = x_min - shading.margin_m + start[0] * texel
+    top = y_max + shading.margin_m - start[1] * texel
+    region = (left, top - WINDOW_TEXELS * texel, left + WINDOW_TEXELS * texel, top)
+    half = floor.tile_side_m / 2
+    tiles = [
+        (i, j)
+        for i, j in floor.codes
+        if region[0] - half < i * floor.spacing_m < region[2] + half
+        and region[1] - half < j * floor.spacing_m < region[3] + half
+    ]
+    return _rasterise(floor, tiles, region, texel, shading)
+
+
+def _texture_near(
+    floor: FloorPattern, shading: FloorShading, level: int, x_m: float, y_m: float
+) -> FloorTexture:
+    """The whole floor's texture at `level`, or, when wider than a window, the window nearest
+    the room point (x_m, y_m)."""
+    texel = shading.finest_texel_m * 2**level
+    x_min, y_min, x_max, y_max = floor.extent_m()
+    side_m = max(x_max - x_min, y_max - y_min) + 2 * shading.margin_m
+    if side_m <= WINDOW_TEXELS * texel:
+        return _texture_level(floor, shading, level)
+    column = (x_m - (x_min - shading.margin_m)) / texel
+    row = (y_max + shading.margin_m - y_m) / texel
+    start = (
+        WINDOW_STEP * round((column - WINDOW_TEXELS / 2) / WINDOW_STEP),
+        WINDOW_STEP * round((row - WINDOW_TEXELS / 2) / WINDOW_STEP),
+    )
+    return _texture_window(floor, shading, level, start)
+
 
 def _level_for(footprint_m: float, finest_texel_m: float) -> int:
     """The coarsest level whose texels are no larger than `footprint_m`."""
@@ -217,7 +264,8 @@ def render_camera_view(
     down = -rays[:, 2] / np.linalg.norm(rays, axis=1)
     nearest_m = pose.z_m / down.max() if down.max() > 1e-6 else math.inf
     footprint_m = nearest_m / (max(camera.fx_px, camera.fy_px) * SUPERSAMPLING)
-    texture = _texture_level(floor, shade, _level_for(footprint_m, shade.finest_texel_m))
+    level = _level_for(footprint_m, shade.finest_texel_m)
+    texture = _texture_near(floor, shade, level, pose.x_m, pose.y_m)
     return render_texture_view(texture, pose, camera, shade.floor_grey)
 
 

@@ -221,6 +221,13 @@ def _page_note(figure: Figure, floor: FloorPattern, layout: PageLayout, number: 
     axes.text(PAGE_MARGIN_MM, PAGE_MARGIN_MM + 1.5, note, fontsize=5, va="bottom")
 
 
+def _code_text(floor: FloorPattern) -> str:
+    code = floor.tile_code
+    n = code.cells_per_side
+    checks = f" + {len(code.check_cells)} check bits" if code.check_cells else ""
+    return f"{code.name!r}: {n} x {n} cells, {code.bits_per_axis} bits per axis{checks}"
+
+
 def _plan_page(floor: FloorPattern, layout: PageLayout) -> Figure:
     figure = _blank_page(layout)
     axes = _mm_axes(figure, layout)
@@ -230,6 +237,7 @@ def _plan_page(floor: FloorPattern, layout: PageLayout) -> Figure:
         "",
         f"{floor.tiles_x} x {floor.tiles_y} tiles, outer side {floor.tile_side_m * 1000:g} mm, "
         f"centres {floor.spacing_m * 1000:g} mm apart.",
+        f"Tile code {_code_text(floor)}.",
         "Room origin: the centre of tile (0, 0). Tile (i, j) has its centre at",
         f"x = i x {floor.spacing_m:g} m, y = j x {floor.spacing_m:g} m.",
         "1. Print every page at 100 % and check the 100 mm bar below.",

@@ -45,6 +45,9 @@ from groundstation.planning.route_tracker import RouteTracker
 # (1, 2) position, (1, 2) goal, (N, 2) point obstacles -> (1, 2) position-dependent force
 # and (1, 2, 2) Hessian of U
 FieldAt = Callable[[Array, Array, Array], tuple[Array, Array]]
+# (position, progress along the route) -> points that finish the path there (a previous
+# path that reached the goal, `route_repair.rejoin_previous`), or None to go on
+Rejoin = Callable[[Array, float], Array | None]
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,9 +88,11 @@ def follow_field(
     drag: float,
     tracker: RouteTracker,
     params: PlannerParams,
+    rejoin: Rejoin | None = None,
 ) -> FieldPath:
     """Follow the field from the start of the tracker's route to its goal, through the
-    tracker's intermediate goals. `drag` is 2 rho_v (0 for PFM)."""
+    tracker's intermediate goals. `drag` is 2 rho_v (0 for PFM). `rejoin`, when given, may
+    finish the path early with a previous path's remainder."""
     goal = tracker.route[-1]
     dt_s = params.dt_s
     q = tracker.route[0]
@@ -98,27 +103,41 @@ def follow_field(
     target, best = tracker.update(q)
     # Only point obstacles within d0 act. Those within d0 + reach of `centre` include every
     # one that can act while the agent stays within `reach` of it: an exact, cheaper field.
+    # Likewise the boxes within `box_radius_m`: a step from within `reach` of `centre` cannot
+    # touch the safety region of another, and their clearance is at least d0 (so the
+    # clearance of the near boxes, capped at d0, is exact below d0 and a lower bound above,
+    # all that the step's collision test needs).
     reach_m = 5.0 * params.step_m
-    centre, near = q, workspace.points_near(q, params.d0_m + reach_m)
+    box_radius_m = reach_m + params.step_m + workspace.margin_m + params.d0_m
+
+    def look_around(at: Array) -> tuple[Array, Array, Workspace]:
+        return (at, workspace.points_near(at, params.d0_m + reach_m),
+                workspace.around(at, box_radius_m))
+
+    centre, near, local = look_around(q)
     window = params.stall_window_steps
     best_history = deque([best], maxlen=window + 1)
     for _ in range(params.max_steps):
         if math.hypot(q[0] - centre[0], q[1] - centre[1]) > reach_m:
-            centre, near = q, workspace.points_near(q, params.d0_m + reach_m)
+            centre, near, local = look_around(q)
         force, hessian = field_at(q[None, :], target[None, :], near)
         delta = stable_step(force[0] / (1.0 + drag), hessian[0] / (1.0 + drag), dt_s)
         length = float(np.hypot(*delta))
         if length > params.step_m:
             delta = delta * (params.step_m / length)
         q_next = q + delta
-        clearance_next = float(workspace.clearance(q_next[None, :])[0])
-        if workspace.step_collides(q, q_next, clearance, clearance_next):
+        clearance_next = min(float(local.clearance(q_next[None, :])[0]), params.d0_m)
+        if local.step_collides(q, q_next, clearance, clearance_next):
             return FieldPath("collision", np.array(points), "the field leads into a safety region")
         q, clearance = q_next, clearance_next
         points.append(q)
         if float(np.hypot(*(q - goal))) <= params.goal_tolerance_m:
             return FieldPath("reached", np.array(points), "within the goal tolerance")
         target, remaining = tracker.update(q)
+        if rejoin is not None and (tail := rejoin(q, tracker.progress_m)) is not None:
+            return FieldPath("reached", np.concatenate([np.array(points), tail]),
+                             "within the goal tolerance (the previous path from where the "
+                             "repaired one met it)")
         best = min(best, remaining)
         best_history.append(best)
         if len(best_history) > window:

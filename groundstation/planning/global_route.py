@@ -41,12 +41,59 @@ CORRIDOR_CELLS = 5
 
 
 @dataclass(frozen=True, eq=False)
+class GridSearch:
+    """What a grid search leaves for the next re-plan to reuse (`route_repair`). Never
+    written after it is made (its arrays are read-only), so a plan designed in a worker
+    thread can hand it to the next one.
+
+    Flat node indices run over `positions` (nx, ny, 2); index `nodes` is the start and
+    `nodes + 1` the goal. `searched` is the mask of the nodes the search ran over (free,
+    and within the corridor in a big room); `distance` and `predecessor` are Dijkstra's from
+    the goal over them; `chain` is the grid path from the start (`nodes`) to the goal
+    (`nodes + 1`) and `kept` the indices into it of the string-pulled route's vertices;
+    `guide` the coarse search behind the corridor, if there was one.
+    """
+
+    positions: Array
+    searched: npt.NDArray[np.bool_]
+    distance: Array
+    predecessor: Index
+    goal_links: Index
+    goal_link_lengths: Array
+    chain: Index
+    kept: Index
+    guide: Guide | None = None
+
+    def __post_init__(self) -> None:
+        for array in (self.positions, self.searched, self.distance, self.predecessor,
+                      self.goal_links, self.goal_link_lengths, self.chain, self.kept):
+            array.flags.writeable = False
+
+    @property
+    def nodes(self) -> int:
+        return int(self.searched.size)
+
+
+@dataclass(frozen=True, eq=False)
+class Guide:
+    """In a big room, the coarse search whose path's `corridor` the fine search ran in."""
+
+    coarse: GridSearch
+    corridor: npt.NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        self.corridor.flags.writeable = False
+
+
+@dataclass(frozen=True, eq=False)
 class GlobalRoute:
-    """A collision-free route: `vertices` (V, 2) from start to goal, and `grid_length_m`,
-    the length of the 8-connected grid path it was pulled from."""
+    """A collision-free route: `vertices` (V, 2) from start to goal, `grid_length_m`, the
+    length of the 8-connected grid path it was pulled from, and the `search` behind it
+    (None for a straight route)."""
 
     vertices: Array
     grid_length_m: float
+    search: GridSearch | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,7 +130,7 @@ def _grid_edges(free: npt.NDArray[np.bool_], res: float) -> tuple[Index, Index, 
     return np.concatenate(heads), np.concatenate(tails), np.concatenate(lengths)
 
 
-def _links(workspace: Workspace, grid: Grid, point: Array, params: PlannerParams) -> tuple[
+def links(workspace: Workspace, grid: Grid, point: Array, params: PlannerParams) -> tuple[
     Index, Array
 ]:
     """Free nodes near `point` reachable by a straight collision-free link, and the lengths."""
@@ -110,8 +157,9 @@ def _links(workspace: Workspace, grid: Grid, point: Array, params: PlannerParams
     return linked, lengths
 
 
-def _string_pull(workspace: Workspace, chain: Array, see_extra_m: float) -> Array:
-    """Keep the vertices of `chain` a straight-sighted walker needs, from start to goal."""
+def string_pull(workspace: Workspace, chain: Array, see_extra_m: float) -> Index:
+    """The indices into `chain` of the vertices a straight-sighted walker needs, from its
+    first point to its last."""
     kept = [0]
     while kept[-1] < len(chain) - 1:
         i = kept[-1]
@@ -122,20 +170,25 @@ def _string_pull(workspace: Workspace, chain: Array, see_extra_m: float) -> Arra
         # The links to start and goal may be closer to obstacles than see_extra_m: then the
         # next node, an edge of the grid path and so collision-free, is taken as it is.
         kept.append(i + 1 + int(visible[-1]) if len(visible) else i + 1)
-    vertices: Array = chain[kept]
-    return vertices
+    return np.array(kept, dtype=np.intp)
+
+
+def chain_points(positions: Array, chain: Index, start: Array, goal: Array) -> Array:
+    """The points of a node `chain` from the start (index nodes) to the goal (nodes + 1)."""
+    return np.concatenate([start[None, :], positions.reshape(-1, 2)[chain[1:-1]],
+                           goal[None, :]])
 
 
 def _grid_path(
     workspace: Workspace, grid: Grid, start: Array, goal: Array, params: PlannerParams
-) -> tuple[Array, Index, float] | None:
-    """The shortest 8-connected path over the free nodes of `grid`: its points from start to
-    goal, the flat indices of its grid nodes, and its length; None if there is none."""
+) -> tuple[GridSearch, float] | None:
+    """The shortest 8-connected path over the free nodes of `grid` and its length, as a
+    `GridSearch` whose `kept` is still empty; None if there is none."""
     heads, tails, lengths = _grid_edges(grid.free, params.grid_resolution_m)
     nodes = grid.free.size
     start_node, goal_node = nodes, nodes + 1
-    start_links, start_lengths = _links(workspace, grid, start, params)
-    goal_links, goal_lengths = _links(workspace, grid, goal, params)
+    start_links, start_lengths = links(workspace, grid, start, params)
+    goal_links, goal_lengths = links(workspace, grid, goal, params)
     rows = np.concatenate([heads, np.full(len(start_links), start_node),
                            np.full(len(goal_links), goal_node)])
     cols = np.concatenate([tails, start_links, goal_links])
@@ -145,38 +198,56 @@ def _grid_path(
                                      return_predecessors=True)
     if not np.isfinite(distance[start_node]):
         return None
-    chain_nodes = [int(predecessor[start_node])]
-    while chain_nodes[-1] != goal_node:
-        chain_nodes.append(int(predecessor[chain_nodes[-1]]))
-    inner = np.array(chain_nodes[:-1], dtype=np.intp)
-    chain = np.concatenate([start[None, :], grid.positions.reshape(-1, 2)[inner], goal[None, :]])
-    return chain, inner, float(distance[start_node])
+    search = GridSearch(grid.positions, grid.free, distance, predecessor.astype(np.intp),
+                        goal_links, goal_lengths, walk_chain(predecessor, start_node, goal_node),
+                        np.zeros(0, dtype=np.intp))
+    return search, float(distance[start_node])
+
+
+def walk_chain(predecessor: Index, start_node: int, goal_node: int) -> Index:
+    """The node chain from `start_node` to `goal_node` along Dijkstra's predecessors."""
+    chain = [start_node]
+    while chain[-1] != goal_node:
+        chain.append(int(predecessor[chain[-1]]))
+    return np.array(chain, dtype=np.intp)
+
+
+def coarse_params(params: PlannerParams) -> PlannerParams:
+    """The parameters of the grid `COARSE_FACTOR` times coarser, with the clearance raised
+    to half its cell."""
+    res = COARSE_FACTOR * params.grid_resolution_m
+    return replace(params, grid_resolution_m=res,
+                   route_clearance_m=max(params.route_clearance_m, res / 2.0))
+
+
+def corridor_of(coarse: GridSearch, fine_shape: tuple[int, int], cells: int
+                ) -> npt.NDArray[np.bool_]:
+    """The fine nodes (of a grid of `fine_shape`) within `cells` coarse cells of the coarse
+    search's path."""
+    near = np.zeros(coarse.nodes, dtype=bool)
+    near[coarse.chain[1:-1]] = True
+    near = binary_dilation(near.reshape(coarse.searched.shape), np.ones((3, 3), dtype=bool),
+                           iterations=cells)
+    # Each fine node takes the mark of the coarse node nearest to it.
+    i = np.minimum(np.rint(np.arange(fine_shape[0]) / COARSE_FACTOR).astype(np.intp),
+                   near.shape[0] - 1)
+    j = np.minimum(np.rint(np.arange(fine_shape[1]) / COARSE_FACTOR).astype(np.intp),
+                   near.shape[1] - 1)
+    corridor: npt.NDArray[np.bool_] = near[np.ix_(i, j)]
+    return corridor
 
 
 def _corridor(
     workspace: Workspace, grid: Grid, start: Array, goal: Array, params: PlannerParams
-) -> npt.NDArray[np.bool_] | None:
+) -> Guide | None:
     """The fine nodes within `CORRIDOR_CELLS` coarse cells of the shortest path on a grid
-    `COARSE_FACTOR` times coarser (None if that grid has no path: its wider clearance can
-    close a passage the fine grid has)."""
-    res = COARSE_FACTOR * params.grid_resolution_m
-    coarse_params = replace(params, grid_resolution_m=res,
-                            route_clearance_m=max(params.route_clearance_m, res / 2.0))
-    coarse = Grid.over(workspace, coarse_params)
-    found = _grid_path(workspace, coarse, start, goal, coarse_params)
+    `COARSE_FACTOR` times coarser, with that search (None if that grid has no path: its
+    wider clearance can close a passage the fine grid has)."""
+    coarse_at = coarse_params(params)
+    found = _grid_path(workspace, Grid.over(workspace, coarse_at), start, goal, coarse_at)
     if found is None:
         return None
-    near = np.zeros(coarse.free.size, dtype=bool)
-    near[found[1]] = True
-    near = binary_dilation(near.reshape(coarse.free.shape), np.ones((3, 3), dtype=bool),
-                           iterations=CORRIDOR_CELLS)
-    # Each fine node takes the mark of the coarse node nearest to it.
-    i = np.minimum(np.rint(np.arange(grid.free.shape[0]) / COARSE_FACTOR).astype(np.intp),
-                   near.shape[0] - 1)
-    j = np.minimum(np.rint(np.arange(grid.free.shape[1]) / COARSE_FACTOR).astype(np.intp),
-                   near.shape[1] - 1)
-    corridor: npt.NDArray[np.bool_] = near[np.ix_(i, j)]
-    return corridor
+    return Guide(found[0], corridor_of(found[0], grid.free.shape, CORRIDOR_CELLS))
 
 
 def global_route(
@@ -193,14 +264,18 @@ def global_route(
     if workspace.segments_clear(start[None, :], goal[None, :], see_extra_m)[0]:
         return GlobalRoute(np.stack([start, goal]), float(direct))
     grid = Grid.over(workspace, params)
-    found = None
+    found, guide = None, None
     if grid.free.size > WHOLE_GRID_NODES:
-        corridor = _corridor(workspace, grid, start, goal, params)
-        if corridor is not None:
-            found = _grid_path(workspace, Grid(grid.positions, grid.free & corridor), start,
-                               goal, params)
-    found = found or _grid_path(workspace, grid, start, goal, params)
+        guide = _corridor(workspace, grid, start, goal, params)
+        if guide is not None:
+            found = _grid_path(workspace, Grid(grid.positions, grid.free & guide.corridor),
+                               start, goal, params)
+    if found is None:
+        guide = None
+        found = _grid_path(workspace, grid, start, goal, params)
     if found is None:
         return None
-    chain, _, length_m = found
-    return GlobalRoute(_string_pull(workspace, chain, see_extra_m), length_m)
+    search, length_m = found
+    chain = chain_points(search.positions, search.chain, start, goal)
+    kept = string_pull(workspace, chain, see_extra_m)
+    return GlobalRoute(chain[kept], length_m, replace(search, kept=kept, guide=guide))

@@ -13,11 +13,14 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import cKDTree
 
 from groundstation.planning.geometry import (
     Array,
@@ -60,6 +63,25 @@ def outline_points(box: Array, spacing_m: float) -> Array:
     )
 
 
+def block_on_grid(free: npt.NDArray[np.bool_], xs: Array, ys: Array, boxes: Array,
+                  margin_m: float, extra_m: float) -> None:
+    """Clear `free[i, j]` at every node (xs[i], ys[j]) closer than `margin_m + extra_m` to a
+    box. Each
+    box only visits the nodes of its own window (those it can be within reach of), so the
+    cost grows with the boxes' windows, not with the grid times the boxes."""
+    reach_m = margin_m + extra_m
+    for box in boxes:
+        # Beyond this window (one node of slack against rounding) a node's gap along one
+        # axis exceeds the reach on its own.
+        i0 = max(int(np.searchsorted(xs, box[0] - reach_m)) - 1, 0)
+        i1 = int(np.searchsorted(xs, box[2] + reach_m, side="right")) + 1
+        j0 = max(int(np.searchsorted(ys, box[1] - reach_m)) - 1, 0)
+        j1 = int(np.searchsorted(ys, box[3] + reach_m, side="right")) + 1
+        window = np.stack(np.meshgrid(xs[i0:i1], ys[j0:j1], indexing="ij"), axis=-1)
+        distance = box_distance(window.reshape(-1, 2), box[None, :])[:, 0]
+        free[i0:i1, j0:j1] &= (distance - margin_m - extra_m >= 0.0).reshape(window.shape[:2])
+
+
 @dataclass(frozen=True, eq=False)
 class Workspace:
     """The room and the obstacles the agent knows of, as the planner sees them.
@@ -88,11 +110,28 @@ class Workspace:
     ) -> Workspace:
         return cls(room_array(room), boxes_array(obstacles), margin_m, spacing_m)
 
+    @cached_property
+    def _point_index(self) -> cKDTree:
+        return cKDTree(self.points)
+
     def points_near(self, centre: Array, radius_m: float) -> Array:
-        """The point obstacles within `radius_m` of `centre`."""
-        offsets = self.points - centre
-        near: Array = self.points[np.einsum("nj,nj->n", offsets, offsets) <= radius_m**2]
+        """The point obstacles within `radius_m` of `centre`, in the order of `points` (so
+        the field sums them in the same order). A k-d tree (`scipy.spatial.cKDTree`, built
+        once per workspace) finds them without visiting every point of a big room."""
+        found = self._point_index.query_ball_point(centre, radius_m, return_sorted=True)
+        near: Array = self.points[np.asarray(found, dtype=np.intp)]
         return near
+
+    def around(self, centre: Array, radius_m: float) -> Workspace:
+        """This workspace with only the boxes within `radius_m` of `centre`: the same
+        collision answers for steps within the reach of those, and the same clearance where
+        it is below what the boxes left out can offer (see `field_follower`)."""
+        local = copy.copy(self)
+        local.__dict__.pop("_point_index", None)
+        if len(self.boxes):
+            within = box_distance(centre[None, :], self.boxes)[0] <= radius_m
+            object.__setattr__(local, "boxes", self.boxes[within])
+        return local
 
     def clearance(self, points: Array, extra_m: float = 0.0) -> Array:
         """(K,) how far each point is from the safety regions grown by `extra_m`; negative
@@ -107,26 +146,25 @@ class Workspace:
 
     def free_on_grid(self, xs: Array, ys: Array, extra_m: float) -> npt.NDArray[np.bool_]:
         """(len(xs), len(ys)): is clearance(extra_m) >= 0 at each node (xs[i], ys[j])? The
-        same mask as `clearance` on every node, but each box only visits the nodes of its own
-        window (those it can be within reach of), so the cost grows with the room's area plus
-        the boxes' windows, not with their product. xs and ys must be increasing."""
-        reach_m = self.margin_m + extra_m
+        same mask as `clearance` on every node, built box by box (`block_on_grid`), so the
+        cost grows with the room's area plus the boxes' windows, not with their product. xs
+        and ys must be increasing."""
         wall_x = np.minimum(xs - self.room[0], self.room[2] - xs)
         wall_y = np.minimum(ys - self.room[1], self.room[3] - ys)
         free: npt.NDArray[np.bool_] = (
             np.minimum(wall_x[:, None], wall_y[None, :]) - self.margin_m - extra_m >= 0.0)
-        for box in self.boxes:
-            # Beyond this window (one node of slack against rounding) a node's gap along one
-            # axis exceeds the reach on its own.
-            i0 = max(int(np.searchsorted(xs, box[0] - reach_m)) - 1, 0)
-            i1 = int(np.searchsorted(xs, box[2] + reach_m, side="right")) + 1
-            j0 = max(int(np.searchsorted(ys, box[1] - reach_m)) - 1, 0)
-            j1 = int(np.searchsorted(ys, box[3] + reach_m, side="right")) + 1
-            window = np.stack(np.meshgrid(xs[i0:i1], ys[j0:j1], indexing="ij"), axis=-1)
-            distance = box_distance(window.reshape(-1, 2), box[None, :])[:, 0]
-            blocked = (distance - self.margin_m - extra_m < 0.0).reshape(window.shape[:2])
-            free[i0:i1, j0:j1] &= ~blocked
+        block_on_grid(free, xs, ys, self.boxes, self.margin_m, extra_m)
         return free
+
+    def adding(self, boxes: Array) -> Workspace:
+        """This workspace with `boxes` (N, 4) added: only their outlines are decomposed (a
+        re-plan after a sensed obstacle reuses the rest)."""
+        grown = copy.copy(self)
+        grown.__dict__.pop("_point_index", None)
+        object.__setattr__(grown, "boxes", np.concatenate([self.boxes, boxes]).reshape(-1, 4))
+        outlines = [outline_points(box, self.spacing_m) for box in boxes]
+        object.__setattr__(grown, "points", np.concatenate([self.points, *outlines]))
+        return grown
 
     def segments_clear(self, a: Array, b: Array, extra_m: float = 0.0) -> npt.NDArray[np.bool_]:
         """(S,) whether segment a[s]-b[s] stays in the free space shrunk by `extra_m`.

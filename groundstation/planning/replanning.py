@@ -29,7 +29,7 @@ from groundstation.planning.geometry import (
 from groundstation.planning.obstacle_model import Workspace
 from groundstation.planning.outcome import Outcome
 from groundstation.planning.params import Method, PlannerParams
-from groundstation.planning.planner import PlanResult, plan_in_workspace
+from groundstation.planning.planner import PlanResult, plan_path
 
 
 def path_blocked(path: Sequence[Point] | Array, obstacle: BoxLike, margin_m: float) -> bool:
@@ -118,8 +118,9 @@ def navigate(
     replan_points: list[Point] = []
     sense(position)
     while True:
-        workspace = Workspace.build(room, known, margin, spacing)
-        plan = plan_in_workspace(workspace, flown[-1], goal, params, method)
+        # Each re-plan repairs the plan it replaces (the obstacles known only grow).
+        plan = plan_path(room, known, flown[-1], goal, params, method,
+                         previous=plans[-1] if plans else None)
         plans.append(plan)
         waypoints = as_points(plan.waypoints)
         for k in range(1, len(waypoints)):

@@ -12,6 +12,10 @@ one `asyncio.TaskGroup` owns every task:
   in a worker thread (`asyncio.to_thread`), so a slow frame never delays a tick (with the
   camera-locked tick, about one frame a period: the others are counted); in lockstep
   (`"inline"`) the tick reads it itself, so results do not depend on thread timing;
+- the camera feed (`camera_feed.py`, `[runtime.zenoh] camera_rate_hz`): when a shot is due,
+  the worker encodes the frame it read as JPEG in its thread after handing the fix over, and
+  publishes it on the bus's `camera` key and into flight.mcap (inline: the tick, after its
+  command and its timing);
 - the link requests the core asks for (take-off, land), each bounded by its timeout;
 - the control tick itself, when its `TickSchedule` (tick_schedule.py) says: as soon as a
   new fix is ready, about one period after the last tick (`[runtime] tick = "camera"`), the
@@ -39,7 +43,7 @@ import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from groundstation.bus import schema
 from groundstation.control.params import ControlParams
@@ -47,6 +51,7 @@ from groundstation.control.plant import PlantParams
 from groundstation.errors import GroundstationError, LinkTimeoutError
 from groundstation.flight.core import FlightCore
 from groundstation.flight.events import FlightEvent
+from groundstation.flight.experiment import Experiment
 from groundstation.flight.navigator import PlanAnswer, PlanRequest, design
 from groundstation.flight.tick_io import (
     AIRBORNE,
@@ -85,6 +90,9 @@ from groundstation.types import (
     RangeReading,
     Telemetry,
 )
+
+if TYPE_CHECKING:
+    from groundstation.runtime.camera_feed import CameraFeed, CameraShot
 
 log = logging.getLogger(__name__)
 
@@ -153,6 +161,8 @@ class FlightRuntime:
         inline_localization: bool | None = None,
         header: Mapping[str, object] | None = None,
         on_tick: Callable[[TickView], None] | None = None,
+        experiment: Experiment | None = None,
+        camera: CameraFeed | None = None,
     ) -> None:
         self.scenario = scenario
         self.link = link
@@ -170,6 +180,10 @@ class FlightRuntime:
         # once: a Protocol's isinstance is slow, and the link does not change
         self._vision_sink = link if isinstance(link, VisionSink) else None
         self._on_tick = on_tick
+        self._experiment = experiment  # flown in place of the mission's path (identification)
+        self._camera = camera
+        self._to_shoot: tuple[CameraFrame, Fix | None, Telemetry | None] | None = None  # inline
+        self._start_s = 0.0
         self.period_s = control.loop_period_s
         self.stats = TickStats()
         self._schedule = tick_schedule(params.tick, clock, self.period_s,
@@ -208,7 +222,9 @@ class FlightRuntime:
                 raise LinkTimeoutError(f"no drone connected within {wall_s:g} s") from None
             core = FlightCore(self.scenario, self.params, self.control, self.plant,
                               self.planner, start_s=self.clock.now_s(),
-                              plan_timer=time.perf_counter, plan_beside=not self._inline)
+                              plan_timer=time.perf_counter, plan_beside=not self._inline,
+                              experiment=self._experiment)
+            self._start_s = core.start_s
             self._write(self._header_record(), force=True)
             if self.bus is not None:
                 self._inbox = self.bus.serve_commands(self.params.vehicle, core.goal_problem)
@@ -280,8 +296,14 @@ class FlightRuntime:
                 continue
             located_s = frame.capture_time_s
             telemetry = self._telemetry_at(frame.capture_time_s)
-            self._fixes.put(await asyncio.to_thread(self._read, frame, telemetry))
+            report = await asyncio.to_thread(self._read, frame, telemetry)
+            self._fixes.put(report)
             self._schedule.ready(self.clock.now_s())
+            camera = self._camera
+            if camera is not None and camera.due(frame.capture_time_s):
+                # after the fix is handed over, and in the thread: the JPEG delays no tick
+                shot = await asyncio.to_thread(camera.shoot, frame, report.fix, telemetry)
+                self._show(shot)
 
     def _read(self, frame: CameraFrame, telemetry: Telemetry | None) -> FixReport:
         """One frame localized, timed where it runs (in the worker thread: its decoding and
@@ -345,6 +367,8 @@ class FlightRuntime:
             overran = clock.now_s() > slot.end_by_s
             self.stats.add(compute_ms, latency_ms, overruns=int(overran))
             figures = self.stats.figures()
+            if self._to_shoot is not None and self._camera is not None:
+                self._show(self._camera.shoot(*self._to_shoot))  # lockstep: after the timing
             if self.bus is not None:
                 self._publish("state", schema.state_payload(schema.state_report(
                     out.snapshot, vehicle=self.params.vehicle, unix_time_s=time.time(),
@@ -371,8 +395,12 @@ class FlightRuntime:
     def _gather(self, now_s: float) -> TickInputs:
         if self._inline:
             frames = self._frames.drain()
-            fixes = ([self._read(frames[-1], self._telemetry_at(frames[-1].capture_time_s))]
-                     if frames else [])
+            fixes, self._to_shoot = [], None
+            if frames:
+                telemetry = self._telemetry_at(frames[-1].capture_time_s)
+                fixes = [self._read(frames[-1], telemetry)]
+                if self._camera is not None and self._camera.due(frames[-1].capture_time_s):
+                    self._to_shoot = frames[-1], fixes[0].fix, telemetry
         else:
             fixes = self._fixes.drain()
         commands: list[OperatorCommand] = []
@@ -440,6 +468,18 @@ class FlightRuntime:
                            START_QUALITY)
 
     # ---- outputs --------------------------------------------------------------------------
+
+    def _show(self, shot: CameraShot | None) -> None:
+        """A camera shot on the bus and to the feed's recorder (flight.mcap)."""
+        if shot is None or self._camera is None:  # not due, or a broken frame
+            return
+        time_s = shot.capture_time_s - self._start_s
+        if self._camera.record is not None:
+            self._camera.record(time_s, shot)
+        self._publish("camera", schema.camera_payload(
+            vehicle=self.params.vehicle, time_s=time_s, unix_time_s=time.time(),
+            sequence=shot.sequence, width_px=shot.width_px, height_px=shot.height_px,
+            jpeg_base64=shot.jpeg_base64, fix=shot.fix, tiles=shot.tiles))
 
     def _emit(self, event: FlightEvent) -> None:
         self._write(event_record(event))

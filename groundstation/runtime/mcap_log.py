@@ -26,11 +26,13 @@ import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import foxglove
 from foxglove.channels import (
+    CompressedImageChannel,
     FrameTransformChannel,
+    ImageAnnotationsChannel,
     LogChannel,
     PoseInFrameChannel,
     SceneUpdateChannel,
@@ -48,12 +50,15 @@ from groundstation.runtime.flight_log import (
 )
 from groundstation.runtime.records import LOG_SCHEMA, event_record
 
+if TYPE_CHECKING:
+    from groundstation.runtime.camera_feed import CameraShot
+
 log = logging.getLogger(__name__)
 
 RECORDS_TOPIC = "/groundstation/flight_log"
 LINK_TOPIC = "/groundstation/mavlink"
 TOPICS = {"scene": "/scene", "pose": "/pose", "tf": "/tf", "truth": "/truth",
-          "events": "/events"}
+          "events": "/events", "camera": "/camera", "tiles": "/camera/tiles"}
 DEFAULT_LIVE = ("127.0.0.1", 8766)
 
 
@@ -87,6 +92,8 @@ class FlightMcap:
         self._tf = FrameTransformChannel(TOPICS["tf"], context=context)
         self._truth = PoseInFrameChannel(TOPICS["truth"], context=context)
         self._events = LogChannel(TOPICS["events"], context=context)
+        self._camera = CompressedImageChannel(TOPICS["camera"], context=context)
+        self._tiles = ImageAnnotationsChannel(TOPICS["tiles"], context=context)
         self._records = foxglove.Channel(RECORDS_TOPIC, message_encoding="json", context=context,
                                          schema=foxglove.Schema(name=LOG_SCHEMA,
                                                                 encoding="jsonschema",
@@ -109,6 +116,18 @@ class FlightMcap:
             if self._writer is not None and now_s - self._flushed_s >= FLUSH_EVERY_S:
                 self._flushed_s = now_s
                 self._writer.flush()
+        except Exception as exc:  # whatever the SDK raises: the flight goes on
+            self._fail(str(exc))
+
+    def add_camera(self, time_s: float, shot: CameraShot) -> None:
+        """One camera shot (the runtime's `CameraFeed`, at its bounded rate) and its tiles,
+        at flight time `time_s`; a failure ends the file, as `add`'s."""
+        if self._writer is None and self.server is None:
+            return
+        t_ns = self._start_ns + round(time_s * 1e9)
+        try:
+            self._camera.log(mcap_scene.camera_image(shot.jpeg, t_ns), log_time=t_ns)
+            self._tiles.log(mcap_scene.tile_outlines(shot.tiles, t_ns), log_time=t_ns)
         except Exception as exc:  # whatever the SDK raises: the flight goes on
             self._fail(str(exc))
 

@@ -13,13 +13,18 @@ from typing import Any
 
 from foxglove.messages import (
     Color,
+    CompressedImage,
     CubePrimitive,
     FrameTransform,
+    ImageAnnotations,
     LinePrimitive,
     LinePrimitiveLineType,
     Log,
     LogLevel,
+    Point2,
     Point3,
+    PointsAnnotation,
+    PointsAnnotationType,
     Pose,
     PoseInFrame,
     Quaternion,
@@ -29,11 +34,12 @@ from foxglove.messages import (
     Vector3,
 )
 
-ROOM_FRAME, DRONE_FRAME = "room", "drone"
+ROOM_FRAME, DRONE_FRAME, CAMERA_FRAME = "room", "drone", "camera"
 OBSTACLE_HEIGHT_M = 2.0
 KNOWN, SENSED, INFLATION = (Color(r=0.4, g=0.4, b=0.45, a=0.9), Color(r=0.95, g=0.5, b=0.1, a=0.9),
                             Color(r=0.95, g=0.5, b=0.1, a=0.2))
 WALLS, PATH = Color(r=0.1, g=0.1, b=0.1, a=1.0), Color(r=0.1, g=0.4, b=0.9, a=1.0)
+TILE = Color(r=0.1, g=0.85, b=0.3, a=1.0)
 
 
 def stamp(unix_ns: int) -> Timestamp:
@@ -98,3 +104,19 @@ def event_log(record: Mapping[str, Any], unix_ns: int) -> Log:
     level = LogLevel.Warning if record["event"] == "failsafe" else LogLevel.Info
     return Log(timestamp=stamp(unix_ns), level=level, message=record["message"],
                name=record["event"])
+
+
+def camera_image(jpeg: bytes, unix_ns: int) -> CompressedImage:
+    return CompressedImage(timestamp=stamp(unix_ns), frame_id=CAMERA_FRAME, data=jpeg,
+                           format="jpeg")
+
+
+def tile_outlines(tiles: Sequence[tuple[tuple[int, int], Sequence[tuple[float, float]]]],
+                  unix_ns: int) -> ImageAnnotations:
+    """Each tile's frame as a line loop on the image. Foxglove's pixel origin is the corner
+    of the first pixel, OpenCV's (the outlines') its centre: half a pixel apart."""
+    loops = [PointsAnnotation(timestamp=stamp(unix_ns), type=PointsAnnotationType.LineLoop,
+                              points=[Point2(x=u + 0.5, y=v + 0.5) for u, v in corners],
+                              outline_color=TILE, thickness=2.0)
+             for _code, corners in tiles]
+    return ImageAnnotations(points=loops)

@@ -4,12 +4,13 @@ and the emulator's truth.
 
 Every record is a JSON object with `kind` and `t_s` (seconds since the flight started on the
 runtime's clock); `FlightLogWriter` writes them one per line. The header carries a snapshot
-of the scenario (room, obstacles, mission, planner), so `groundstation replay` redraws a
-flight without the scenario file.
+of the scenario (room, obstacles, mission, planner) and, from `groundstation fly`, the floor's
+tile pattern (`floor`), so `groundstation replay` redraws a flight, and plays it into the
+live page on its own tile grid, without the scenario or the config file.
 
 | kind | written | fields |
 | --- | --- | --- |
-| `header` | first | `schema`, `vehicle`, `scenario` (snapshot), `tick_rate_hz`, `link`, ... |
+| `header` | first | `schema`, `vehicle`, `scenario`, `floor`, `tick_rate_hz`, `link`, `tlog`, ... |
 | `tick` | every control tick | inputs, estimate, plan revision, follower, command, `timing` |
 | `path` | when the designed path changes | `revision`, `reason`, `waypoints`, `goal`, `plan_ms` |
 | `obstacles` | when the sensed obstacles change | `revision`, `sensed` boxes |
@@ -30,6 +31,7 @@ from groundstation.errors import InputError
 from groundstation.flight.events import FlightEvent
 from groundstation.flight.navigator import DesignedPath
 from groundstation.flight.tick_io import ObstacleUpdate, TickOutput
+from groundstation.localization.pattern import FloorPattern
 from groundstation.planning.geometry import BoxLike
 from groundstation.planning.params import PlannerParams
 from groundstation.runtime.flight_log import RING_S
@@ -68,6 +70,23 @@ def scenario_from_snapshot(snapshot: Mapping[str, Any], where: str) -> Scenario:
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{where}: the header's scenario is not usable: {exc}") from None
+
+
+def floor_snapshot(floor: FloorPattern) -> dict[str, Any]:
+    """The floor's tile pattern as the header keeps it (`floor`)."""
+    return dataclasses.asdict(floor)
+
+
+def floor_from_header(header: Mapping[str, Any], where: str) -> FloorPattern | None:
+    """The header's floor (None: a log written without one); a malformed one is an
+    InputError naming `where`."""
+    snapshot = header.get("floor")
+    if snapshot is None:
+        return None
+    try:
+        return FloorPattern(**snapshot)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{where}: the header's floor is not usable: {exc}") from None
 
 
 def boxes(items: Sequence[BoxLike]) -> list[dict[str, float]]:

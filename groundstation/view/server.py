@@ -1,11 +1,12 @@
 """The live map's server: one static page and a WebSocket, on 127.0.0.1, fed by a source.
 
 The source passes the payloads of the zenoh bus's keys to `ViewServer.forward`: the bus itself
-(`bus_source.BusSource`: every vehicle's `state`, `path`, `obstacles`, `events` and the
-emulator's `sim/<vehicle>/truth`), or a flight log played back (`playback.Playback`, for
+(`bus_source.BusSource`: every vehicle's `state`, `path`, `obstacles`, `events`, `camera` and
+the emulator's `sim/<vehicle>/truth`), or a flight log played back (`playback.Playback`, for
 `groundstation replay --view`). Each payload goes to every open page as `{"key", "payload"}`.
 A page that connects late first gets the room (from the scenario: the bus does not carry it),
-the paths, maps and events so far, and the latest state and truth of each vehicle.
+the paths, maps and events so far, and the latest state, truth and camera frame of each
+vehicle.
 
 The page sends operator commands (`goal`, `land`, `abort`) as `{"command", "vehicle", "x_m",
 "y_m", "id"}`; the server checks them and hands them to the source (the bus's signs them with
@@ -90,7 +91,7 @@ class ViewServer:
         self._source = source
         self._port = port
         self._history: deque[str] = deque(maxlen=HISTORY_KEPT)
-        self._latest: dict[str, str] = {}  # state and truth: only the newest matters
+        self._latest: dict[str, str] = {}  # state, truth, camera: only the newest matters
         self._pages: dict[web.WebSocketResponse, asyncio.Queue[str]] = {}
         self._runner: web.AppRunner | None = None
         self.page_opened = asyncio.Event()  # set when the first page connects
@@ -132,7 +133,7 @@ class ViewServer:
             self.malformed += 1
             return
         message = _message(key, payload)
-        if key.endswith(("/state", "/truth")):
+        if key.endswith(("/state", "/truth", "/camera")):
             self._latest[key] = message
         else:
             self._history.append(message)

@@ -61,7 +61,7 @@ from groundstation.link.mavlink.codec import (
     enable_signing,
 )
 from sim_bridge.drone import CommandOutcome, CommandVerdict, SimDrone, VehiclePhase
-from sim_bridge.mavlink import telemetry_messages
+from sim_bridge.mavlink import measurements, telemetry_messages
 from sim_bridge.mavlink.external_nav import VehicleEstimate
 from sim_bridge.mavlink.param_protocol import ENCODING, ParameterServer
 from sim_bridge.mavlink.param_protocol import HANDLED as PARAM_MESSAGES
@@ -75,7 +75,6 @@ HANDLED = frozenset({"HEARTBEAT", "MANUAL_CONTROL", "COMMAND_LONG", "SET_MODE",
                      "SET_GPS_GLOBAL_ORIGIN", "ODOMETRY", "RC_CHANNELS_OVERRIDE",
                      "PING"}) | PARAM_MESSAGES
 """The messages the vehicle reads: the codec counts any other as `rx_not_whitelisted`."""
-UINT16_MAX = 65535
 FORCE_DISARM_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in the air
 
 LANDED_STATE = {
@@ -475,13 +474,7 @@ class MavlinkVehicle:
         self._emit(self._encoder.mav.statustext_encode(severity, text.encode("ascii")[:50]))
 
     def _heartbeat(self, t_s: float) -> mavlink.MAVLink_message:
-        return self._encoder.mav.heartbeat_encode(
-            mavlink.MAV_TYPE_QUADROTOR,
-            self.personality.autopilot_id,
-            self.personality.base_mode(),
-            self.personality.custom_mode(),
-            self.personality.system_status(),
-        )
+        return measurements.heartbeat(self._encoder.mav, self.personality)
 
     def _sys_status(self, t_s: float) -> mavlink.MAVLink_message:
         battery = self.sim.battery
@@ -500,29 +493,10 @@ class MavlinkVehicle:
         )
 
     def _attitude(self, t_s: float) -> mavlink.MAVLink_message:
-        a = self.sim.measure_attitude()
-        return self._encoder.mav.attitude_encode(
-            round(t_s * 1000) & 0xFFFFFFFF,
-            a.roll_rad,
-            a.pitch_rad,
-            -a.yaw_rad,
-            a.roll_rate_radps,
-            a.pitch_rate_radps,
-            -a.yaw_rate_radps,
-        )
+        return measurements.attitude(self._encoder.mav, t_s, self.sim.measure_attitude())
 
     def _optical_flow(self, t_s: float) -> mavlink.MAVLink_message:
-        f = self.sim.measure_flow()
-        return self._encoder.mav.optical_flow_encode(
-            round(t_s * 1e6),
-            0,
-            0,
-            0,
-            f.v_forward_mps,
-            -f.v_left_mps,
-            255 if f.valid else 0,
-            f.ground_distance_m,
-        )
+        return measurements.optical_flow(self._encoder.mav, t_s, self.sim.measure_flow())
 
     def _extended_sys_state(self, t_s: float) -> mavlink.MAVLink_message:
         return self._encoder.mav.extended_sys_state_encode(
@@ -532,25 +506,7 @@ class MavlinkVehicle:
     def _obstacle_distance(self, t_s: float) -> mavlink.MAVLink_message:
         scan = self.sim.scan_range()
         assert scan is not None  # only streamed when the drone has a range sensor
-        min_cm = round(scan.min_range_m * 100)
-        max_cm = round(scan.max_range_m * 100)
-        distances = [UINT16_MAX] * 72
-        for i, d in enumerate(scan.distances_m):
-            distances[i] = max_cm + 1 if d is None else max(min_cm, min(max_cm, round(d * 100)))
-        width_deg = math.degrees(scan.sector_width_rad)
-        offset_deg = -math.degrees(scan.bearings_rad[0])
-        whole = round(width_deg)
-        return self._encoder.mav.obstacle_distance_encode(
-            round(t_s * 1e6),
-            mavlink.MAV_DISTANCE_SENSOR_LASER,
-            distances,
-            whole if abs(whole - width_deg) < 1e-9 and 1 <= whole <= 255 else 0,
-            min_cm,
-            max_cm,
-            increment_f=width_deg,
-            angle_offset=offset_deg,
-            frame=mavlink.MAV_FRAME_BODY_FRD,
-        )
+        return measurements.obstacle_distance(self._encoder.mav, t_s, scan)
 
     def _video_stream_information(self, t_s: float) -> mavlink.MAVLink_message:
         v = self._video

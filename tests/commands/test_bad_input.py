@@ -55,6 +55,8 @@ BASELINES: dict[str, tuple[dict[str, list[str]], list[str]]] = {
     "patterns": ({}, ["--out", "{tmp}/tiles.png"]),
     "tune": ({}, []),
     "fly": ({}, ["--fast", "--no-zenoh", "--out", "{tmp}/flight"]),
+    "experiment": ({}, ["--fast", "--axes", "x", "--duration-s", "9", "--out",
+                        "{tmp}/experiment"]),
     "watch": ({}, ["--connect", "tcp/127.0.0.1:{port}", "--count", "1", "--duration-s", "1"]),
     "cmd": ({"kind": ["goal"], "coordinates": ["1", "1"]},
             ["--connect", "tcp/127.0.0.1:{port}"]),
@@ -66,7 +68,7 @@ BASELINES: dict[str, tuple[dict[str, list[str]], list[str]]] = {
                         "--no-camera", "--mavlink-port", "0"]),
 }
 # Paths whose folder is made when missing (a missing folder is no mistake there).
-MADE_WHEN_MISSING = {("fly", "--out"), ("cmd", "--key"), ("view", "--key"),
+MADE_WHEN_MISSING = {("fly", "--out"), ("experiment", "--out"), ("cmd", "--key"), ("view", "--key"),
                      ("paper", "--out")}
 BAD_CONFIGS = {  # a --config file: its text, and the key the error must name
     "unknown table": ("[bogus]\nx = 1\n", "[bogus]"),

@@ -12,7 +12,7 @@ from groundstation.localization.pattern import (
     decode_cells,
     encode_tile,
 )
-from groundstation.localization.reader import SITES, site_layout
+from groundstation.localization.reader import site_layout
 from groundstation.localization.render import FloorShading, tile_texture
 
 ALL_CODES = [(i, j) for i in range(CODES_PER_AXIS) for j in range(CODES_PER_AXIS)]
@@ -87,7 +87,7 @@ def test_only_the_bar_gap_is_black_and_orientation_is_unique(i: int, j: int) -> 
     assert ((mirrored @ layout.mismatch_weights + layout.mismatch_offsets) > 0).all()
     codes = (flat @ layout.code_weights).reshape(4, 2)
     assert tuple(codes[0]) == (i, j)
-    assert grid.shape == (SITES, SITES)
+    assert grid.shape == (layout.sites, layout.sites)
 
 
 @pytest.mark.parametrize(

@@ -16,6 +16,7 @@ from typing import Any
 
 from groundstation.flight.core import FlightCore
 from groundstation.ports import Bus, DroneLink
+from groundstation.runtime.camera_feed import camera_feed
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, Localize, TickView, tile_localizer
 from groundstation.runtime.records import truth_records
@@ -63,8 +64,10 @@ async def fly_lockstep(
     wrap_localize: Callable[[Localize, LockstepEmulator], Localize] | None = None,
     on_tick: Callable[[TickView, LockstepEmulator], None] | None = None,
     bus: Bus | None = None,
+    camera_rate_hz: float = 0.0,
 ) -> Flown:
-    """One lockstep flight; `runtime` and `mission` replace fields of the runtime parameters."""
+    """One lockstep flight; `runtime` and `mission` replace fields of the runtime parameters;
+    `camera_rate_hz` > 0 publishes camera shots on `bus`."""
     setup = load_setup(scenario)
     params = setup.runtime
     if mission:
@@ -86,6 +89,7 @@ async def fly_lockstep(
                 clock=emulator.clock, localize=localize, params=params,
                 control=setup.control, plant=setup.plant, planner=setup.planner,
                 log_writer=writer, inline_localization=True, bus=bus,
+                camera=camera_feed(setup.localization, camera_rate_hz),
                 on_tick=(None if on_tick is None
                          else lambda view: on_tick(view, emulator)))
             async with asyncio.timeout(WALL_LIMIT_S):

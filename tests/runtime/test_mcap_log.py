@@ -11,12 +11,17 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+import cv2
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mavlink2
 
 from groundstation.errors import InputError
+from groundstation.localization.fix import Fix
+from groundstation.localization.settings import LocalizationConfig
 from groundstation.planning.params import PlannerParams
+from groundstation.runtime.camera_feed import CameraFeed
 from groundstation.runtime.flight_log import read_flight_log
 from groundstation.runtime.mcap_log import (
     LINK_TOPIC,
@@ -28,6 +33,7 @@ from groundstation.runtime.mcap_log import (
 )
 from groundstation.runtime.records import LOG_SCHEMA, scenario_snapshot
 from groundstation.scenario import load_scenario
+from groundstation.types import CameraFrame
 from tests.support.paths import CONFIGS
 
 UNIX_START_S = 1_800_000_000.0
@@ -99,6 +105,42 @@ def test_every_record_becomes_foxglove_messages_in_time_order(tmp_path: Path) ->
     assert times[TOPICS["pose"]][-1] == start_ns + round((TICKS - 1) / 15 * 1e9)
     # The records, as the flight log has them, for `groundstation replay flight.mcap`.
     assert read_mcap_records(tmp_path / "flight.mcap") == logged
+
+
+def test_camera_shots_are_compressed_images_at_a_bounded_rate(tmp_path: Path) -> None:
+    """Frames at 15 Hz for 4 s through the runtime's feed at 2 Hz: 8 JPEGs on `/camera`,
+    each with its tiles' outlines on `/camera/tiles`, at their capture times."""
+    config = LocalizationConfig()
+    mcap = FlightMcap(tmp_path / "flight.mcap")
+    feed = CameraFeed(config.camera, config.pattern, 2.0, record=mcap.add_camera)
+    mcap.add(flight_records()[0], b"{}")  # the header: the file's start time
+    rng = np.random.default_rng(1)
+    above_a_tile = Fix(x_m=1.0, y_m=1.0, yaw_rad=0.3, altitude_m=1.0, quality=0.9,
+                       tile=(2, 2), tiles_seen=3)
+    for k in range(4 * 15):
+        image = rng.integers(0, 256, (240, 320), dtype=np.uint8)
+        shot = feed.shoot(CameraFrame(image, k / 15, k / 15, k), above_a_tile, None)
+        if shot is not None and feed.record is not None:
+            feed.record(shot.capture_time_s, shot)
+    mcap.close()
+    with (tmp_path / "flight.mcap").open("rb") as stream:
+        messages = [(schema.name if schema else "", channel.topic, message)
+                    for schema, channel, message in make_reader(stream).iter_messages()]
+    images = [m for name, topic, m in messages if topic == TOPICS["camera"]
+              and name == "foxglove.CompressedImage"]
+    outlines = [m for name, topic, m in messages if topic == TOPICS["tiles"]
+                and name == "foxglove.ImageAnnotations"]
+    assert len(images) == len(outlines) == 8  # 2 Hz x 4 s
+    stamps = [m.log_time for m in images]
+    start_ns = int(UNIX_START_S * 1e9)
+    assert stamps == sorted(stamps) and stamps[0] == start_ns
+    assert [round((t - start_ns) / 1e9, 3) for t in stamps] == [0.0, 0.533, 1.0, 1.533, 2.0,
+                                                                2.533, 3.0, 3.533]
+    for message in images:  # the JPEG inside the protobuf message, whole
+        data = bytes(message.data)
+        jpeg = data[data.index(b"\xff\xd8\xff"):data.rindex(b"\xff\xd9") + 2]
+        assert cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_UNCHANGED).shape == (
+            240, 320)
 
 
 def test_a_tlog_s_mavlink_frames_get_a_channel_of_their_own(tmp_path: Path) -> None:

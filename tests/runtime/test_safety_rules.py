@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from groundstation.flight.safety import SafetyParams
 from groundstation.link.loopback import Impairment
 from groundstation.runtime.flight_loop import Localize, TickView
 from sim_bridge.inprocess_link import LockstepEmulator
@@ -27,7 +28,9 @@ from tests.runtime.faults import Fault, SpoiledLink, spoiled_fixes
 from tests.runtime.lockstep import Flown, fly_lockstep
 from tests.support.paths import CONFIGS
 
-TICK_S = 1 / 15
+# The rules are judged once a tick: a reaction may come up to one whole tick (and a float's
+# rounding) after its time.
+TICK_S = 1 / 15 + 1e-9
 
 
 def delay(flown: Flown, fault: Fault, contains: str) -> float:
@@ -148,7 +151,10 @@ async def test_commands_cut_no_progress_and_the_vehicle_lands_itself(tmp_path: P
         if opened and fault.start_s is not None:
             emu.link.uplink.impairment = Impairment(loss=1.0)
 
-    flown = await fly_lockstep(tmp_path, on_tick=cut)
+    # A vehicle deaf to its commands also parts from its model (flight/health.py), which
+    # would hover first: off here, so that this is the no-progress rule alone.
+    flown = await fly_lockstep(tmp_path, on_tick=cut,
+                               runtime={"safety": SafetyParams(model_check=False)})
     assert 2.0 <= delay(flown, fault, "NO_PATH: no progress") <= 5.0
     sim = flown.emulator.sim
     assert sim.failsafes["gcs_lost"] == 1 and sim.phase.value == "landed"

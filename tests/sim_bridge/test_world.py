@@ -1,4 +1,4 @@
-"""Room geometry: signed distances, nearest surfaces, ray casts."""
+"""Room geometry: signed distances, nearest surfaces, ray casts, moving boxes, vehicles."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sim_bridge.world import Box, World
+from groundstation.scenario import MovingObstacle
+from sim_bridge.world import Box, Disc, World, moving_box
 
 
 def _world() -> World:
@@ -49,3 +50,34 @@ def test_many_rays_at_once_match_one_at_a_time() -> None:
     together = world.ray_distances_m(0.7, 2.2, bearings, walls=True)
     assert together.tolist() == [_ray(world, 0.7, 2.2, b, walls=True) for b in bearings]
     assert np.all(np.isfinite(together)) and np.all(together > 0)
+
+
+def test_a_moving_box_waits_walks_turns_corners_and_stops_or_loops() -> None:
+    # An L of 2 m + 1 m at 0.5 m/s from t = 1 s: the corner at 5 s, the end at 7 s.
+    once = MovingObstacle(((0.0, 0.0), (2.0, 0.0), (2.0, 1.0)), 0.2, 0.4, 0.5, start_s=1.0)
+    looping = MovingObstacle(once.path, 0.2, 0.4, 0.5, loop=True, start_s=1.0)
+
+    def centre(m: MovingObstacle, t_s: float) -> tuple[float, float]:
+        b = moving_box(m, t_s)
+        assert (b.x_max_m - b.x_min_m, b.y_max_m - b.y_min_m) == pytest.approx((0.2, 0.4))
+        return ((b.x_min_m + b.x_max_m) / 2, (b.y_min_m + b.y_max_m) / 2)
+
+    assert centre(once, 0.0) == pytest.approx((0.0, 0.0))  # not yet off
+    assert centre(once, 3.0) == pytest.approx((1.0, 0.0))
+    assert centre(once, 6.0) == pytest.approx((2.0, 0.5))  # round the corner
+    assert centre(once, 60.0) == pytest.approx((2.0, 1.0))  # once: stays at the end
+    # Looping: the closing leg (2, 1) -> (0, 0) is sqrt(5) m, the lap 3 + sqrt(5) m.
+    lap_s = (3.0 + math.sqrt(5.0)) / 0.5
+    assert centre(looping, 1.0 + lap_s + 2.0) == pytest.approx((1.0, 0.0))
+
+
+def test_rays_meet_the_other_airborne_vehicles_but_not_the_viewer() -> None:
+    world = World(Box(0.0, 0.0, 4.0, 3.0), (), ())
+    world.place_vehicle("me", Disc(0.5, 0.5, 0.2, True))
+    world.place_vehicle("ahead", Disc(2.5, 0.5, 0.25, True))
+    world.place_vehicle("landed", Disc(1.5, 0.5, 0.2, False))  # on the floor: below the rays
+    hits = world.ray_distances_m(0.5, 0.5, np.array([0.0, math.pi / 2]), walls=False,
+                                 viewer="me")
+    assert hits.tolist() == pytest.approx([2.0 - 0.25, math.inf])
+    inside = world.ray_distances_m(2.5, 0.6, np.array([0.0]), walls=False, viewer="me")
+    assert inside.tolist() == [0.0]

@@ -42,8 +42,11 @@ ON_PATH_M = 0.05  # a marker position is on the flown path within the rounding o
 GOAL = (3.0, 3.0)  # the default room's goal: clicked again mid-flight, the flight is unchanged
 READ_PAGE = """
 const drone = document.querySelector('#drones .drone'), map = document.getElementById('map');
-const reply = document.getElementById('reply');
-return {phase: document.body.dataset.phase, connected: document.body.dataset.connected,
+const reply = document.getElementById('reply'), camera = document.getElementById('camera');
+return {camera: {updates: Number(camera.dataset.updates), tiles: Number(camera.dataset.tiles),
+                 src: document.getElementById('camera-image').src.slice(0, 23),
+                 outlines: document.querySelectorAll('#camera-tiles polygon').length},
+        phase: document.body.dataset.phase, connected: document.body.dataset.connected,
         x: drone ? Number(drone.dataset.x) : null, y: drone ? Number(drone.dataset.y) : null,
         sensed: Number(map.dataset.sensedCount), abandoned: Number(map.dataset.abandonedPaths),
         reasons: [...document.querySelectorAll('#paths .path, #abandoned .path')]
@@ -149,6 +152,12 @@ def test_the_page_follows_a_real_time_flight_and_sends_a_goal(
     assert any(s["x"] is not None for s in samples[:first_sensed])
     _followed_the_log(samples, out / "flight.jsonl")
     assert summary["outcome"] == "reached", summary
+    # The camera's frames (2 Hz) with the tiles in them: the image changed all the way.
+    updates = [s["camera"]["updates"] for s in samples]
+    assert updates == sorted(updates) and updates[-1] >= 20, updates[-1]
+    assert last["camera"]["src"] == "data:image/jpeg;base64,"
+    assert any(s["camera"]["tiles"] > 0 and s["camera"]["outlines"] == s["camera"]["tiles"]
+               for s in samples)
     # Not blank: the room's tiles, the drone's colour and the obstacles are all in the image.
     image = cv2.imread(str(screenshot))
     assert image is not None and image.shape[0] > 400

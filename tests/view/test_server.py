@@ -80,6 +80,26 @@ async def test_page_gets_the_room_then_the_bus_live_and_a_late_page_catches_up()
     assert view.forwarded >= 2 and view.malformed == 0
 
 
+async def test_the_camera_is_forwarded_and_a_late_page_gets_the_newest_frame() -> None:
+    def frame(sequence: int) -> dict[str, object]:
+        return schema.camera_payload(
+            vehicle="drone1", time_s=sequence / 2, unix_time_s=time.time(), sequence=sequence,
+            width_px=2, height_px=1, jpeg_base64="/9j/", fix=None,
+            tiles=[((1, 2), [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)])])
+
+    async with view_of_bus() as (bus, _inbox, view), aiohttp.ClientSession() as client:
+        async with client.ws_connect(f"{view.url}ws") as ws:
+            shown = await _until_seen(ws, bus, "camera", frame(1))
+            assert shown["tiles"][0] == {"code": [1, 2], "corners_px": [[0.0, 0.0], [1.0, 0.0],
+                                                                        [1.0, 1.0], [0.0, 1.0]]}
+            bus.publish(schema.topic_key("drone1", "camera"), frame(2))
+            assert (await next_message(ws, "groundstation/drone1/camera"))["sequence"] == 2
+        async with client.ws_connect(f"{view.url}ws") as late:  # the newest only, not all
+            messages = [json.loads(await late.receive_str()) for _ in range(2)]
+            assert [m["key"] for m in messages] == ["room", "groundstation/drone1/camera"]
+            assert messages[1]["payload"]["sequence"] == 2
+
+
 async def _until_seen(ws: aiohttp.ClientWebSocketResponse, bus: ZenohBus, topic: schema.Topic,
                       payload: dict[str, Any]) -> dict[str, Any]:
     """Publish `payload` on `topic` every 50 ms until the page gets it; what it got."""

@@ -162,6 +162,31 @@ function onTruth(v, t) {
   showCard(v);
 }
 
+function onCamera(v, msg) {
+  // The selected vehicle's frames only: one picture, the vehicle the operator commands.
+  if (v.name !== selected()) return;
+  const box = document.getElementById("camera");
+  document.getElementById("camera-panel").hidden = false;
+  document.getElementById("camera-image").src = "data:image/jpeg;base64," + msg.jpeg_base64;
+  const overlay = document.getElementById("camera-tiles");
+  // Pixel centres are at integers (OpenCV's), so the first pixel spans -0.5 .. 0.5.
+  overlay.setAttribute("viewBox", `-0.5 -0.5 ${msg.width_px} ${msg.height_px}`);
+  clear(overlay);
+  const nearest = msg.fix ? msg.fix.tile.join(",") : "";
+  for (const tile of msg.tiles) {
+    const code = tile.code.join(",");
+    el("polygon", {class: code === nearest ? "camera-tile nearest" : "camera-tile",
+      points: tile.corners_px.map((c) => c.join(",")).join(" "), "data-code": code}, overlay);
+    const [u, v0] = tile.corners_px[0];
+    el("text", {class: "camera-code", x: u, y: v0}, overlay).textContent = code;
+  }
+  document.getElementById("camera-caption").textContent = msg.fix
+    ? `${v.name} ${fmt(msg.time_s, 1, " s")}: ${msg.fix.tiles_seen} tile(s) read`
+    : `${v.name} ${fmt(msg.time_s, 1, " s")}: no fix`;
+  Object.assign(box.dataset, {vehicle: v.name, sequence: msg.sequence, tiles: msg.tiles.length,
+    updates: (Number(box.dataset.updates) || 0) + 1});
+}
+
 function onEvent(msg) {
   const list = document.getElementById("events");
   const item = document.createElement("li");
@@ -254,6 +279,7 @@ function receive(event) {
   else if (topic === "path") onPath(v, payload);
   else if (topic === "obstacles") onObstacles(v, payload);
   else if (topic === "events") onEvent(payload);
+  else if (topic === "camera") onCamera(v, payload);
 }
 
 function send(command, extra) {

@@ -1,0 +1,121 @@
+"""The loop's health: does the drone still move the way eq. (1) says it does?
+
+Every telemetry sample of the body velocity is compared with what the velocity model of
+eq. (1) (first order plus dead time, the `AxisPlant` of x and of y) predicts for it from
+the sample `model_horizon_s` earlier and the commands sent since (each held until the next,
+delayed by the model's dead time). Over the last `model_window_s`, for x and y together:
+
+- the prediction error r = measured - predicted, and
+- the change the model predicted, m = predicted - the earlier sample.
+
+The plant no longer fits its model when
+
+    rms(r) > model_error_mps  and  rms(r) > model_error_ratio * rms(m)
+
+the first above the flow sensor's noise and the drift a hover sees, the second a departure
+that grows with what the loop asks of the drone. With the model right, r is the sensor's
+noise; a plant with another gain, lag or dead time answers each command differently, and a
+loop tuned for the model on a much faster plant starts to ring, which makes r grow like m.
+A slower, weaker plant (the loop then only sluggish) parts much less (docs/control.md, "The
+loop's health", has the figures). The flight core then hovers and lands (`model_mismatch`).
+Pure: time is an argument.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from groundstation.control.plant import AxisPlant
+from groundstation.flight.safety import SafetyParams
+
+
+@dataclass(frozen=True, slots=True)
+class HealthReport:
+    """The monitor's figures over the window, and whether they part beyond the limits."""
+
+    error_rms_mps: float  # rms(r)
+    motion_rms_mps: float  # rms(m)
+    mismatch: bool
+
+
+class HealthMonitor:
+    """Feed `command` once per tick (what was sent) and `velocity` per telemetry sample;
+    `report()` says how the model fits now."""
+
+    def __init__(self, params: SafetyParams, plant_x: AxisPlant, plant_y: AxisPlant) -> None:
+        self.horizon_s, self.window_s = params.model_horizon_s, params.model_window_s
+        self.error_mps, self.error_ratio = params.model_error_mps, params.model_error_ratio
+        self._plants = (plant_x, plant_y)
+        longest_delay_s = max(plant_x.delay_s, plant_y.delay_s)
+        self._keep_s = self.window_s + self.horizon_s + longest_delay_s + 1.0
+        self._commands: deque[tuple[float, float, float]] = deque()  # (t, forward, left)
+        self._samples: deque[tuple[float, float, float]] = deque()  # (t, vx, vy)
+        self._terms: deque[tuple[float, float, float]] = deque()  # (t, mm, rr)
+
+    def command(self, time_s: float, forward: float, left: float) -> None:
+        """The command sent at `time_s`, held until the next one."""
+        self._commands.append((time_s, forward, left))
+        while len(self._commands) > 1 and self._commands[1][0] < time_s - self._keep_s:
+            self._commands.popleft()
+
+    def reset(self) -> None:
+        """Forget everything (a hover by order, a landing: no commands of the loop's)."""
+        self._commands.clear()
+        self._samples.clear()
+        self._terms.clear()
+
+    def velocity(self, time_s: float, vx_mps: float, vy_mps: float) -> None:
+        """A body-velocity sample: predicted from the one `horizon_s` before it."""
+        if self._samples and time_s <= self._samples[-1][0]:
+            return
+        self._samples.append((time_s, vx_mps, vy_mps))
+        base = None
+        while self._samples and self._samples[0][0] <= time_s - self.horizon_s:
+            base = self._samples.popleft()
+        if base is None:
+            return
+        self._samples.appendleft(base)  # the base of the next samples' predictions too
+        mm = rr = 0.0
+        for axis, measured in ((0, vx_mps), (1, vy_mps)):
+            predicted = self._predict(axis, base[0], base[1 + axis], time_s)
+            if predicted is None:
+                return
+            r, m = measured - predicted, predicted - base[1 + axis]
+            mm, rr = mm + m * m, rr + r * r
+        self._terms.append((time_s, mm, rr))
+        while self._terms and self._terms[0][0] < time_s - self.window_s:
+            self._terms.popleft()
+
+    def report(self) -> HealthReport:
+        n = 2 * len(self._terms)
+        if n == 0 or self._terms[-1][0] - self._terms[0][0] < self.window_s - self.horizon_s:
+            return HealthReport(0.0, 0.0, mismatch=False)  # not a whole window yet
+        error_rms = math.sqrt(sum(t[2] for t in self._terms) / n)
+        motion_rms = math.sqrt(sum(t[1] for t in self._terms) / n)
+        mismatch = error_rms > self.error_mps and error_rms > self.error_ratio * motion_rms
+        return HealthReport(error_rms, motion_rms, mismatch)
+
+    def _predict(self, axis: int, start_s: float, start_mps: float, end_s: float
+                 ) -> float | None:
+        """Eq. (1) from `start_mps` at `start_s` to `end_s` under the delayed commands; None
+        without the commands to do it."""
+        plant = self._plants[axis]
+        commands = self._commands
+        if not commands or commands[0][0] > start_s - plant.delay_s:
+            return None
+        v, t = start_mps, start_s
+        for i, (sent_s, *values) in enumerate(commands):
+            acts_from_s = sent_s + plant.delay_s
+            acts_until_s = (commands[i + 1][0] + plant.delay_s if i + 1 < len(commands)
+                            else math.inf)
+            lo, hi = max(t, acts_from_s), min(end_s, acts_until_s)
+            if hi <= lo:
+                continue
+            target = plant.gain * values[axis]
+            v = target + (v - target) * math.exp(-(hi - lo) / plant.time_constant_s)
+            t = hi
+            if t >= end_s:
+                break
+        return v
