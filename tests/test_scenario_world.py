@@ -9,7 +9,7 @@ import pytest
 
 from groundstation.errors import ConfigError
 from groundstation.scenario import load_scenario
-from tests.sim_bridge.rooms import CROSSING_BOX, SQUARE_ROOM
+from tests.support.rooms import CROSSING_BOX, SQUARE_ROOM
 
 ROOM = SQUARE_ROOM.format(name="world")
 

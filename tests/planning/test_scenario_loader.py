@@ -12,17 +12,9 @@ from groundstation.planning.params import PlannerParams
 from groundstation.scenario import Obstacle, load_planner_defaults, load_scenario
 from tests.planning.shipped import SCENARIOS
 from tests.support.paths import CONFIGS
+from tests.support.rooms import SQUARE_ROOM
 
-GOOD = """\
-name = "probe"
-[room]
-x_min_m = 0.0
-x_max_m = 3.5
-y_min_m = 0.0
-y_max_m = 3.5
-[mission]
-start = [0.5, 0.5]
-goal = [3.0, 3.0]
+GOOD = SQUARE_ROOM.format(name="probe") + """\
 [[obstacles]]
 x_m = 1.5
 y_m = 1.5

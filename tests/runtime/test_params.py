@@ -11,17 +11,9 @@ from groundstation.config import build, read_toml
 from groundstation.errors import ConfigError
 from groundstation.runtime.params import RuntimeParams
 from groundstation.runtime.setup import load_setup
+from tests.support.rooms import SQUARE_ROOM
 
-ROOM = """name = "box"
-[room]
-x_min_m = 0.0
-x_max_m = 3.5
-y_min_m = 0.0
-y_max_m = 3.5
-[mission]
-start = [0.5, 0.5]
-goal = [3.0, 3.0]
-"""
+ROOM = SQUARE_ROOM.format(name="box")
 
 
 def test_default_toml_holds_the_runtime_defaults(configs_dir: Path) -> None:

@@ -26,9 +26,9 @@ from sim_bridge.fleet import Fleet
 from sim_bridge.mavlink.endpoint import UdpEndpoint, open_mavlink
 from sim_bridge.runner import Runner
 from sim_bridge.truth_publisher import TruthPublisher, open_session
-from tests.sim_bridge.rooms import CROSSING_BOX, SQUARE_ROOM
 from tests.support.paths import REPO_ROOT
 from tests.support.ports import free_tcp_port
+from tests.support.rooms import CROSSING_BOX, SQUARE_ROOM
 
 ROOM = SQUARE_ROOM.format(name="shared_room") + """
 [sensing]
