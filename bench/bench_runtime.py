@@ -163,8 +163,13 @@ def detector_alone_ms(setup: Any, kept: list[tuple[Any, Any]]) -> float:
 
 def measure(tree: Path) -> dict[str, Any]:
     """Every figure of one side (imports the packages first on sys.path: the tree's)."""
+    import cv2
+
     from groundstation.runtime.setup import load_setup
 
+    # As `groundstation fly` runs: OpenCV's own threads only compete with the tick and, in
+    # lockstep, cost CPU on the camera's render.
+    cv2.setNumThreads(1)
     setup = load_setup(SCENARIO)
     kept: list[tuple[Any, Any]] = []
     with tempfile.TemporaryDirectory() as temp:

@@ -571,9 +571,11 @@ class FlightCore:
             self._mismatch_s = now
             self._event(now, "model_mismatch", "the plant parts from its model: velocity "
                         f"prediction error {report.error_rms_mps:.2f} m/s RMS against "
-                        f"{report.motion_rms_mps:.2f} m/s predicted change: hovering, then "
+                        f"{report.motion_rms_mps:.2f} m/s predicted change, response "
+                        f"{report.response_gain:.2f} of the model's: hovering, then "
                         "landing", {"error_rms_mps": report.error_rms_mps,
                                     "motion_rms_mps": report.motion_rms_mps,
+                                    "response_gain": report.response_gain,
                                     "phase": self.phase.value})
         if now - self._mismatch_s >= self.params.mission.abort_hover_s:
             self._land(now, "model_mismatch")

@@ -23,6 +23,7 @@ Pure: time is an argument.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ class HealthReport:
 
     error_rms_mps: float  # rms(r)
     motion_rms_mps: float  # rms(m)
+    response_gain: float  # sum(d m) / sum(m m), d = m + r the measured change: 1 fits
     mismatch: bool
 
 
@@ -52,7 +54,7 @@ class HealthMonitor:
         self._keep_s = self.window_s + self.horizon_s + longest_delay_s + 1.0
         self._commands: deque[tuple[float, float, float]] = deque()  # (t, forward, left)
         self._samples: deque[tuple[float, float, float]] = deque()  # (t, vx, vy)
-        self._terms: deque[tuple[float, float, float]] = deque()  # (t, mm, rr)
+        self._terms: deque[tuple[float, float, float, float]] = deque()  # (t, mm, rr, rm)
 
     def command(self, time_s: float, forward: float, left: float) -> None:
         """The command sent at `time_s`, held until the next one."""
@@ -77,25 +79,27 @@ class HealthMonitor:
         if base is None:
             return
         self._samples.appendleft(base)  # the base of the next samples' predictions too
-        mm = rr = 0.0
+        mm = rr = rm = 0.0
         for axis, measured in ((0, vx_mps), (1, vy_mps)):
             predicted = self._predict(axis, base[0], base[1 + axis], time_s)
             if predicted is None:
                 return
             r, m = measured - predicted, predicted - base[1 + axis]
-            mm, rr = mm + m * m, rr + r * r
-        self._terms.append((time_s, mm, rr))
+            mm, rr, rm = mm + m * m, rr + r * r, rm + r * m
+        self._terms.append((time_s, mm, rr, rm))
         while self._terms and self._terms[0][0] < time_s - self.window_s:
             self._terms.popleft()
 
     def report(self) -> HealthReport:
         n = 2 * len(self._terms)
         if n == 0 or self._terms[-1][0] - self._terms[0][0] < self.window_s - self.horizon_s:
-            return HealthReport(0.0, 0.0, mismatch=False)  # not a whole window yet
+            return HealthReport(0.0, 0.0, 1.0, mismatch=False)  # not a whole window yet
+        mm = sum(t[1] for t in self._terms)
         error_rms = math.sqrt(sum(t[2] for t in self._terms) / n)
-        motion_rms = math.sqrt(sum(t[1] for t in self._terms) / n)
+        motion_rms = math.sqrt(mm / n)
+        gain = 1.0 + sum(t[3] for t in self._terms) / mm if mm > 0 else 1.0
         mismatch = error_rms > self.error_mps and error_rms > self.error_ratio * motion_rms
-        return HealthReport(error_rms, motion_rms, mismatch)
+        return HealthReport(error_rms, motion_rms, gain, mismatch)
 
     def _predict(self, axis: int, start_s: float, start_mps: float, end_s: float
                  ) -> float | None:
@@ -106,7 +110,11 @@ class HealthMonitor:
         if not commands or commands[0][0] > start_s - plant.delay_s:
             return None
         v, t = start_mps, start_s
-        for i, (sent_s, *values) in enumerate(commands):
+        # From the command acting at `start_s`: the older ones all end by then (a bisection,
+        # not a walk through the whole kept history for every sample)
+        first = bisect.bisect_right(commands, start_s, key=lambda c: c[0] + plant.delay_s)
+        for i in range(max(first - 1, 0), len(commands)):
+            sent_s, *values = commands[i]
             acts_from_s = sent_s + plant.delay_s
             acts_until_s = (commands[i + 1][0] + plant.delay_s if i + 1 < len(commands)
                             else math.inf)

@@ -11,6 +11,7 @@ took is read with the `plan_timer` given (none by default: the navigator reads n
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -80,11 +81,45 @@ class PlanAnswer:
 
 
 def design(request: PlanRequest, timer: PlanTimer = no_timer) -> PlanAnswer:
-    """Run the planner on `request`: pure, and safe in a worker thread."""
+    """Run the planner on `request`: pure, and safe in a worker thread. A start inside the
+    safety margin (a box sensed next to the drone, or grown towards it) is first left by
+    the shortest way out (`step_out`), then planned from."""
     began_s = timer()
-    result = plan_path(request.room, list(request.obstacles), request.start, request.goal,
+    obstacles = list(request.obstacles)
+    result = plan_path(request.room, obstacles, request.start, request.goal,
                        request.planner, previous=request.previous)
+    if result.outcome == "collision":
+        escape = step_out(Workspace.build(request.room, obstacles,
+                                          request.planner.safety_margin_m,
+                                          request.planner.obstacle_spacing_m), request.start)
+        if escape is not None:
+            onward = plan_path(request.room, obstacles, escape, request.goal, request.planner)
+            if onward.reached:
+                result = dataclasses.replace(onward,
+                                             waypoints=(request.start, *onward.waypoints))
     return PlanAnswer(request, result, (timer() - began_s) * 1000.0)
+
+
+STEP_OUT_MAX_M = 0.3  # a start deeper in the margin than this is not stepped out of
+STEP_OUT_STEP_M = 0.01
+
+
+def step_out(workspace: Workspace, start: Point) -> Point | None:
+    """The first point with clearance >= 0 up the clearance's gradient from `start` (the
+    way that leaves the margin soonest), or None when it is not within STEP_OUT_MAX_M or
+    the start is inside an obstacle itself."""
+    here = np.array(start, dtype=float)
+    offsets = 1e-4 * np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    for _ in range(round(STEP_OUT_MAX_M / STEP_OUT_STEP_M)):
+        c = workspace.clearance(here + offsets)
+        gradient = np.array([c[0] - c[1], c[2] - c[3]])
+        norm = float(np.hypot(*gradient))
+        if norm == 0.0 or workspace.clearance(here[None, :])[0] < -workspace.margin_m:
+            return None
+        here = here + STEP_OUT_STEP_M * gradient / norm
+        if workspace.clearance(here[None, :])[0] >= 0.0:
+            return (float(here[0]), float(here[1]))
+    return None
 
 
 class Navigator:

@@ -56,7 +56,8 @@ class SafetyParams:
     progress_min_m: float = 0.05  # ... and must be at least this
     geofence_margin_m: float = 0.1  # the fence: the room shrunk by this
     breach_land_after_s: float = 0.5  # outside the fence: HOVER, LAND after this
-    model_check: bool = True  # watch the velocity against eq. (1) (flight/health.py)
+    model_check: bool = False  # watch the velocity against eq. (1) (flight/health.py); off:
+    # a lossy uplink parts the plant from its model too (docs/control.md §11)
     model_horizon_s: float = 0.4  # each velocity sample predicted from the one this long before
     model_window_s: float = 1.5  # the prediction errors are judged over this
     model_error_mps: float = 0.1  # mismatch: their RMS above this (noise, hover drift) ...

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -87,28 +87,31 @@ LANDED_STATE = {
 
 @dataclass
 class _Stream:
-    """A periodic message: due at anchor + n * interval (no drift from adding up periods)."""
+    """A periodic message: due at anchor + n * interval (no drift from adding up periods).
+    Set `interval_s`, then `restart`: the due time is kept, not recomputed at every query
+    (the runner asks for it several times per wake-up)."""
 
     interval_s: float | None  # None: not sent
     default_s: float | None
     anchor_s: float = 0.0
     n: int = 0
+    next_due_s: float = field(init=False)
 
-    @property
-    def next_due_s(self) -> float:
-        if self.interval_s is None:
-            return math.inf
-        return self.anchor_s + self.n * self.interval_s
+    def __post_init__(self) -> None:
+        self._slot(self.anchor_s, self.n)
+
+    def _slot(self, anchor_s: float, n: int) -> None:
+        self.anchor_s, self.n = anchor_s, n
+        self.next_due_s = math.inf if self.interval_s is None else anchor_s + n * self.interval_s
 
     def restart(self, t_s: float) -> None:
-        self.anchor_s, self.n = t_s, 0
+        self._slot(t_s, 0)
 
     def sent(self, t_s: float) -> None:
         """Move to the next slot; after a stall, resynchronise instead of bursting."""
-        self.n += 1
+        self._slot(self.anchor_s, self.n + 1)
         if self.next_due_s <= t_s + TIME_EPS_S:
-            self.restart(t_s)
-            self.n = 1
+            self._slot(t_s, 1)
 
 
 def _interval(rate_hz: float) -> float | None:
@@ -206,11 +209,15 @@ class MavlinkVehicle:
         self._streams = {
             msg_id: _Stream(interval, interval, anchor_s=t) for msg_id, interval in defaults.items()
         }
+        self._streams_changed()
 
     # ----- scheduled output (the runner calls these) -----------------------------------------
 
     def next_due_s(self) -> float:
-        return min([self._params.next_due_s(), *(s.next_due_s for s in self._streams.values())])
+        return min(self._params.next_due_s(), self._streams_due_s)
+
+    def _streams_changed(self) -> None:
+        self._streams_due_s = min((s.next_due_s for s in self._streams.values()), default=math.inf)
 
     def pump(self, t_s: float) -> None:
         """Send every stream message due at or before t_s."""
@@ -219,6 +226,7 @@ class MavlinkVehicle:
             if stream.next_due_s <= t_s + TIME_EPS_S:
                 self._emit_each(self._builders[msg_id](t_s))
                 stream.sent(t_s)
+        self._streams_changed()
         self._params.pump(t_s)  # the parameter list, paced
 
     # ----- input -----------------------------------------------------------------------------
@@ -383,6 +391,7 @@ class MavlinkVehicle:
         else:
             return CommandOutcome(CommandVerdict.DENIED, f"interval {interval_us} us")
         stream.restart(now)
+        self._streams_changed()
         return CommandOutcome(CommandVerdict.ACCEPTED, "")
 
     def _get_message_interval(

@@ -60,4 +60,4 @@ def test_no_judgement_before_a_whole_window() -> None:
     monitor = HealthMonitor(SafetyParams(), MODEL, MODEL)
     monitor.command(0.0, 0.5, 0.5)
     monitor.velocity(0.5, 9.0, 9.0)
-    assert monitor.report() == HealthReport(0.0, 0.0, mismatch=False)
+    assert monitor.report() == HealthReport(0.0, 0.0, 1.0, mismatch=False)

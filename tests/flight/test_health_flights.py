@@ -21,6 +21,7 @@ def _plant(gain: float, time_constant_s: float, delay_s: float) -> str:
 
 FASTER = _plant(14.0, 1.5, 0.255)  # the issue's: a geofence breach after collisions
 SLOWER = _plant(3.5, 0.6, 0.18)  # the changed plant
+WATCHED = "\n[runtime.safety]\nmodel_check = true\n"  # off by default (docs/control.md §11)
 ROOMS = sorted(p.stem for p in CONFIGS.glob("*.toml") if p.stem != "default")
 
 
@@ -29,7 +30,7 @@ Record = dict[str, object]
 
 def _fly(tmp_path: Path, room: str, plant: str) -> tuple[Record, list[Record]]:
     scenario = tmp_path / f"{room}.toml"
-    scenario.write_text((CONFIGS / f"{room}.toml").read_text() + plant)
+    scenario.write_text((CONFIGS / f"{room}.toml").read_text() + plant + WATCHED)
     out = tmp_path / "flight"
     assert main(["fly", "--fast", "--no-zenoh", "--json", "--scenario", str(scenario),
                  "--out", str(out)]) == 0
