@@ -42,7 +42,9 @@ class RuntimeParams:
     connect_timeout_s: float = 10.0  # no drone heard this long after starting: an error
     link_loss_s: float = 3.5  # the drone silent this long: the link counts as lost
     localization: Literal["thread", "inline"] = "thread"  # where tiles are read in real time
-    tick: TickMode = "camera"  # phase-locked to the fixes, or "deadline": a fixed grid
+    # "deadline": a fixed grid; "camera": phase-locked to the fixes (fresher, but not yet the
+    # default: under bursty frame loss its uneven periods destabilise the PD, docs/runtime.md)
+    tick: TickMode = "deadline"
     tick_early_s: float = 0.015  # "camera": a fix this much before the nominal tick runs it
     tick_grace_s: float = 0.02  # "camera": a tick waits this long past nominal for its fix
     telemetry_buffer: int = 16  # telemetry samples kept between ticks (drop-oldest, counted)

@@ -27,6 +27,7 @@ from tests.runtime.faults import Fault, SpoiledLink
 from tests.runtime.lockstep import Flown, fly_lockstep
 
 PERIOD_S = 1.0 / 15.0
+CAMERA = {"tick": "camera"}  # not the default yet (docs/runtime.md)
 OFFSET_S = 0.03  # the ground station starts this far into a frame period
 
 
@@ -85,7 +86,7 @@ async def test_frames_hidden_keep_a_15_hz_grid_and_the_lock_returns(tmp_path: Pa
         spoiled.append(SpoiledLink(emulator.link, hide_frames=hidden))
         return spoiled[0]
 
-    flown = await fly_lockstep(tmp_path, wrap_link=wrap, on_tick=hidden.watch)
+    flown = await fly_lockstep(tmp_path, runtime=CAMERA, wrap_link=wrap, on_tick=hidden.watch)
     assert spoiled[0].frames_hidden > 40 and hidden.start_t_s is not None
     start, end = hidden.start_t_s, hidden.start_t_s + 1.5
     dark = [t for t in flown.ticks() if start + 0.2 <= t["t_s"] < end]
@@ -100,8 +101,9 @@ async def test_frames_hidden_keep_a_15_hz_grid_and_the_lock_returns(tmp_path: Pa
 def test_the_worker_reads_one_frame_a_period_of_a_faster_camera(tmp_path: Path) -> None:
     """Real time, real sockets (`groundstation fly`): the worker thread's fixes set the
     ticks."""
-    out = tmp_path / "rt"
-    assert main(["fly", "--json", "--no-zenoh", "--out", str(out)]) == 0
+    out, config = tmp_path / "rt", tmp_path / "camera.toml"
+    config.write_text('[runtime]\ntick = "camera"\n')
+    assert main(["fly", "--json", "--no-zenoh", "--config", str(config), "--out", str(out)]) == 0
     records = list(read_flight_log(out / "flight.jsonl"))
     end = next(r for r in records if r["kind"] == "end")
     counters, ticks = end["counters"], [r for r in records if r["kind"] == "tick"]
@@ -116,8 +118,8 @@ def test_the_worker_reads_one_frame_a_period_of_a_faster_camera(tmp_path: Path) 
 
 
 async def test_one_lockstep_flight_twice_is_the_same_flight(tmp_path: Path) -> None:
-    first = await fly_lockstep(tmp_path, seed=5, wrap_link=LateLink)
-    second = await fly_lockstep(tmp_path, seed=5, wrap_link=LateLink)
+    first = await fly_lockstep(tmp_path, seed=5, runtime=CAMERA, wrap_link=LateLink)
+    second = await fly_lockstep(tmp_path, seed=5, runtime=CAMERA, wrap_link=LateLink)
     assert first.emulator.sim.trajectory() == second.emulator.sim.trajectory()
     assert [t["t_s"] for t in first.ticks()] == [t["t_s"] for t in second.ticks()]
     assert [t["command"] for t in first.ticks()] == [t["command"] for t in second.ticks()]
