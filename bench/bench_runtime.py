@@ -1,6 +1,6 @@
 """Runtime figures (issue 13), before and after, measured in the same run.
 
-    python bench/bench_runtime.py [--before-rev 8c5afa0] [--before DIR] [--only-after]
+    python bench/bench_runtime.py [--before-rev 8c5afa0] [--before DIR] [--rounds N]
 
 For the default room (configs/fig14_room.toml), each side flies:
 
@@ -20,14 +20,17 @@ work): `git archive REV groundstation sim_bridge` unpacked into a temporary dire
 `--before DIR`, a tree holding both packages); "after" is this checkout. Each side is
 measured by this script in a subprocess with its tree first on sys.path (this repo's
 `bench` and `tests` helpers beside it), one side after the other, so both meet the same
-load. The code below uses only what both trees have: the new `[runtime] tick` is left at
-its default. Flight logs go to a temporary folder.
+load; a third column flies "after" with `[runtime] tick = "camera"` (the tick phase-locked
+to the fixes; the others keep the tree's default). With `--rounds N` the three are flown
+in turn N times (ABCABC...) and each figure is the median of its N. Flight logs go to a
+temporary folder.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
 import json
 import statistics
 import subprocess
@@ -36,7 +39,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "configs" / "fig14_room.toml"
@@ -161,8 +164,12 @@ def detector_alone_ms(setup: Any, kept: list[tuple[Any, Any]]) -> float:
     return statistics.median(best_ms)
 
 
-def measure(tree: Path) -> dict[str, Any]:
-    """Every figure of one side (imports the packages first on sys.path: the tree's)."""
+Tick = Literal["camera", "deadline"]
+
+
+def measure(tree: Path, tick: Tick | None) -> dict[str, Any]:
+    """Every figure of one side (imports the packages first on sys.path: the tree's), with
+    `[runtime] tick` set to `tick` unless None."""
     import cv2
 
     from groundstation.runtime.setup import load_setup
@@ -171,6 +178,8 @@ def measure(tree: Path) -> dict[str, Any]:
     # lockstep, cost CPU on the camera's render.
     cv2.setNumThreads(1)
     setup = load_setup(SCENARIO)
+    if tick is not None:
+        setup = dataclasses.replace(setup, runtime=dataclasses.replace(setup.runtime, tick=tick))
     kept: list[tuple[Any, Any]] = []
     with tempfile.TemporaryDirectory() as temp:
         folder = Path(temp)
@@ -181,8 +190,9 @@ def measure(tree: Path) -> dict[str, Any]:
             "detector_ms": detector_alone_ms(setup, kept)}
 
 
-def run_side(tree: Path) -> dict[str, Any]:
-    command = [sys.executable, __file__, "--worker", str(tree)]
+def run_side(tree: Path, tick: Tick | None = None) -> dict[str, Any]:
+    command = [sys.executable, __file__, "--worker", str(tree),
+               *(["--tick", tick] if tick else [])]
     done = subprocess.run(command, check=True, capture_output=True, text=True, cwd=tree)
     side: dict[str, Any] = json.loads(done.stdout.splitlines()[-1])
     return side
@@ -214,33 +224,44 @@ ROWS: tuple[tuple[str, str, Callable[[dict[str, Any]], float]], ...] = (
 )
 
 
-def report(before: dict[str, Any], after: dict[str, Any], revision: str) -> None:
-    outcomes = [f"{side[k]['outcome']}" for side in (before, after)
-                for k in ("realtime", "lockstep", "lockstep_truth")]
-    print(f"default room, real time with tiles unless said (before = {revision}; outcomes "
-          f"real time / lockstep / truth-fed: {' '.join(outcomes[:3])} -> "
-          f"{' '.join(outcomes[3:])})")
-    print(f"  {'figure':<32}{'before':>12}{'after':>12}{'ratio':>8}")
+SIDES = ("before", "after", "camera")
+
+
+def report(runs: dict[str, list[dict[str, Any]]], revision: str) -> None:
+    """The median of each figure over the rounds, per side, and after / before."""
+    outcomes = {name: "/".join(run[k]["outcome"] for run in side
+                               for k in ("realtime", "lockstep", "lockstep_truth"))
+                for name, side in runs.items()}
+    print(f"default room, real time with tiles unless said (before = {revision}; "
+          f"{len(runs['before'])} round(s), medians; outcomes real time/lockstep/truth-fed "
+          f"per round: {'; '.join(f'{n} {o}' for n, o in outcomes.items())})")
+    print(f"  {'figure':<32}{'before':>12}{'after':>12}{'camera':>12}{'a/b':>7}{'c/b':>7}")
     for label, unit, get in ROWS:
-        b, a = get(before), get(after)
-        ratio = f"{a / b:8.2f}" if b else f"{'n/a':>8}"
-        print(f"  {label:<32}{b:>10.3f}{unit:<2}{a:>10.3f}{unit:<2}{ratio}")
+        b, a, c = (statistics.median(get(run) for run in runs[n]) for n in SIDES)
+        ratios = "".join(f"{x / b:7.2f}" if b else f"{'n/a':>7}" for x in (a, c))
+        print(f"  {label:<32}{b:>10.3f}{unit:<2}{a:>10.3f}{unit:<2}{c:>10.3f}{unit:<2}{ratios}")
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", type=Path, help="tree with the packages to compare against")
     parser.add_argument("--before-rev", default="8c5afa0", help="commit to compare against")
+    parser.add_argument("--rounds", type=int, default=1, help="times each side is flown")
     parser.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--tick", choices=("camera", "deadline"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         sys.path.insert(0, str(args.worker))
-        print(json.dumps(measure(args.worker)))
+        print(json.dumps(measure(args.worker, args.tick)))
         return 0
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in SIDES}
     with tempfile.TemporaryDirectory() as scratch:
-        before = run_side(args.before or revision_tree(args.before_rev, Path(scratch)))
-        after = run_side(ROOT)
-    report(before, after, args.before_rev if args.before is None else str(args.before))
+        before = args.before or revision_tree(args.before_rev, Path(scratch))
+        for _ in range(args.rounds):  # interleaved: each side meets the same load
+            runs["before"].append(run_side(before))
+            runs["after"].append(run_side(ROOT))
+            runs["camera"].append(run_side(ROOT, "camera"))
+    report(runs, args.before_rev if args.before is None else str(args.before))
     return 0
 
 

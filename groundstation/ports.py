@@ -12,6 +12,8 @@ from collections.abc import AsyncIterator, Callable, Mapping
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
 
+from groundstation.flight.moving import PeerObservation
+from groundstation.planning.geometry import RoomLike
 from groundstation.types import (
     CameraFrame,
     Command,
@@ -140,6 +142,17 @@ class CommandInbox(Protocol):
         ...
 
 
+class PeerInbox(Protocol):
+    """Other vehicles' `state` and `path` heard on the bus, checked (issue 16's peers)."""
+
+    def poll(self, now_s: float) -> tuple[tuple[PeerObservation, ...], tuple[str, ...]]:
+        """The newest observation of each peer heard since the last poll, stamped `now_s`
+        (the flight core's clock), and the rejections since then: one message per bad
+        payload, naming the peer and what was wrong (NaN, outside the room, impossible
+        speed or jump). Never blocks."""
+        ...
+
+
 class Bus(AsyncResource, Protocol):
     """The ground station's publish/command bus (zenoh), used as `async with bus: ...`."""
 
@@ -154,6 +167,11 @@ class Bus(AsyncResource, Protocol):
         the reason (malformed payload, no valid operator signature, `check_goal`'s verdict,
         queue full) or rate limited.
         """
+        ...
+
+    def peers(self, vehicle: str, room: RoomLike) -> PeerInbox:
+        """Listen from now on to every other vehicle's `state` and `path` (all but `vehicle`),
+        checked against `room` (`groundstation.bus.peers.PeerParser`)."""
         ...
 
     @property

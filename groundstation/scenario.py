@@ -18,6 +18,7 @@ Tables that belong to other components (`[sim]`, `[localization]`, `[control]`,
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from collections.abc import Mapping
@@ -123,6 +124,21 @@ class MovingObstacle:
         require(0 < self.speed_mps <= MAX_OBSTACLE_SPEED_MPS, "speed_mps",
                 f"must be positive and at most {MAX_OBSTACLE_SPEED_MPS:g} m/s")
         require(self.start_s >= 0, "start_s", "must not be negative")
+
+    def centre_at(self, t_s: float) -> tuple[float, float]:
+        """Where its centre is at simulated time t_s: `speed * (t - start_s)` along the path
+        (closed and walked round again when it loops; held at the last point when not)."""
+        points = list(self.path) + ([self.path[0]] if self.loop else [])
+        segments = list(itertools.pairwise(points))
+        lengths = [math.dist(a, b) for a, b in segments]
+        travelled = self.speed_mps * max(0.0, t_s - self.start_s)
+        travelled = travelled % sum(lengths) if self.loop else min(travelled, sum(lengths))
+        for (a, b), length in zip(segments, lengths, strict=True):
+            if travelled <= length and length > 0:
+                f = travelled / length
+                return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+            travelled -= length
+        return points[-1]
 
 
 @dataclass(frozen=True, slots=True)

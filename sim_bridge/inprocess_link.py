@@ -294,7 +294,7 @@ class LockstepEmulator:
     async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                         tb: TracebackType | None) -> None:
         try:
-            await _stop(self._tasks, failing=exc is not None)
+            await stop_tasks(self._tasks, failing=exc is not None)
         finally:
             if self.vehicle.tlog is not None:
                 self.vehicle.tlog.close()
@@ -355,7 +355,7 @@ class RealtimeEmulator:
 
     async def _close(self, *, failing: bool = True) -> None:
         self._stop.set()
-        await _stop(self._tasks, failing=failing)
+        await stop_tasks(self._tasks, failing=failing)
         if self.endpoint is not None:
             self.endpoint.close()
         if self.camera is not None:
@@ -373,7 +373,7 @@ class RealtimeEmulator:
             await asyncio.sleep(WATCHER_DRAIN_PERIOD_S)
 
 
-async def _stop(tasks: list[asyncio.Task[None]], *, failing: bool) -> None:
+async def stop_tasks(tasks: list[asyncio.Task[None]], *, failing: bool) -> None:
     """Cancel, then await each task. A task that had failed raises its error, unless an
     error is on its way out already (`failing`): that one is not to be replaced."""
     for task in tasks:

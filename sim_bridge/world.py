@@ -15,7 +15,6 @@ each `SimDrone` places after every physics step; one is in the way only while it
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -48,20 +47,8 @@ WALL_NAMES = ("x_min", "x_max", "y_min", "y_max")  # the order of `wall_distance
 
 
 def moving_box(moving: MovingObstacle, t_s: float) -> Box:
-    """Where the moving obstacle is at t_s: its centre `speed * (t - start_s)` along the path
-    (closed and walked round again when it loops; held at the last point when not)."""
-    points = list(moving.path) + ([moving.path[0]] if moving.loop else [])
-    segments = list(itertools.pairwise(points))
-    lengths = [math.dist(a, b) for a, b in segments]
-    travelled = moving.speed_mps * max(0.0, t_s - moving.start_s)
-    travelled = travelled % sum(lengths) if moving.loop else min(travelled, sum(lengths))
-    (cx, cy) = points[-1]
-    for (a, b), length in zip(segments, lengths, strict=True):
-        if travelled <= length and length > 0:
-            f = travelled / length
-            cx, cy = a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])
-            break
-        travelled -= length
+    """Where the moving obstacle is at t_s (`MovingObstacle.centre_at`), as a box."""
+    cx, cy = moving.centre_at(t_s)
     half_w, half_d = moving.width_m / 2, moving.depth_m / 2
     return Box(cx - half_w, cy - half_d, cx + half_w, cy + half_d)
 

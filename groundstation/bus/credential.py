@@ -14,12 +14,14 @@ file of 64 hex digits. A key file that others may read is refused.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import hmac
 import json
 import os
 import secrets
 import stat
+import tempfile
 import threading
 from pathlib import Path
 
@@ -69,16 +71,21 @@ def load_or_create_key(path: Path) -> bytes:
 
 
 def _create_key(path: Path) -> None:
+    # Written whole under a temporary name (0600), then linked to `path`: a program starting
+    # at the same time (two ground stations of one room) never reads it half-written, and
+    # the link fails when the name exists, so two creators cannot hold different keys.
     try:
         path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        # O_EXCL: two programs creating it at once cannot both win and hold different keys.
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    except FileExistsError:
-        return
+        fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+        try:
+            with os.fdopen(fd, "w", encoding="ascii") as out:
+                out.write(secrets.token_hex(KEY_BYTES) + "\n")
+            with contextlib.suppress(FileExistsError):
+                os.link(temporary, path)
+        finally:
+            os.unlink(temporary)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot create the operator key: {exc}") from None
-    with os.fdopen(fd, "w", encoding="ascii") as out:
-        out.write(secrets.token_hex(KEY_BYTES) + "\n")
 
 
 def canonical(body: JsonObject) -> bytes:

@@ -30,6 +30,7 @@ from groundstation.types import (
 )
 
 if TYPE_CHECKING:  # types only: building payloads loads neither the flight core nor numpy
+    from groundstation.flight.moving import MovingObstacle
     from groundstation.flight.tick_io import TickSnapshot
     from groundstation.localization.fix import Fix as FixLike
     from groundstation.planning.geometry import BoxLike
@@ -38,6 +39,7 @@ KEY_ROOT = "groundstation"
 STATE = "groundstation.state/1"
 PATH = "groundstation.path/1"
 OBSTACLES = "groundstation.obstacles/1"
+MOVING = "groundstation.moving/1"
 EVENT = "groundstation.event/1"
 REPLY = "groundstation.cmd_reply/1"
 CAMERA = "groundstation.camera/1"
@@ -48,7 +50,7 @@ COMMAND_SCHEMAS = {
     "kill": "groundstation.cmd.kill/1",
 }
 
-Topic = Literal["state", "path", "obstacles", "events", "camera"]
+Topic = Literal["state", "path", "obstacles", "moving", "events", "camera"]
 CommandKind = Literal["goal", "land", "abort", "kill"]
 COMMAND_KINDS: tuple[CommandKind, ...] = ("goal", "land", "abort", "kill")
 KILL_CONFIRMATION = "kill"  # `"confirm": "kill"`: stopping the motors in the air is never a typo
@@ -56,12 +58,12 @@ KILL_CONFIRMATION = "kill"  # `"confirm": "kill"`: stopping the motors in the ai
 MAX_COMMAND_BYTES = 4096
 MAX_JSON_DEPTH = 4  # a command is an object holding `auth`: two levels; nothing needs more
 MAX_REQUEST_ID_CHARS = 64
-_VEHICLE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+VEHICLE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 def check_vehicle_name(vehicle: str) -> str:
     """A vehicle name is one key chunk: letters, digits, `_ . -`, at most 64 characters."""
-    if not _VEHICLE_NAME.fullmatch(vehicle):
+    if not VEHICLE_NAME.fullmatch(vehicle):
         raise InputError(f"vehicle name {vehicle!r}: use 1 to 64 letters, digits, '_', '.' "
                          "or '-', starting with a letter or digit")
     return vehicle
@@ -79,6 +81,7 @@ def command_key(vehicle: str, kind: CommandKind) -> str:
 
 ALL_STATES = f"{KEY_ROOT}/*/state"
 """Subscribe here to hear every vehicle's state."""
+ALL_PATHS = f"{KEY_ROOT}/*/path"
 
 
 # One encoder for every payload (json.dumps would build one a call); payloads hold no cycles.
@@ -131,11 +134,13 @@ class StateReport:
     goal: tuple[float, float] | None
     link_connected: bool
     tick: TickFigures
+    body_radius_m: float | None = None  # the disc the others keep clear of; None: not said
 
 
 def state_report(tick: TickSnapshot, *, vehicle: str, unix_time_s: float, link_connected: bool,
-                 figures: TickFigures) -> StateReport:
-    """The `state` message of one tick of the flight core."""
+                 figures: TickFigures, body_radius_m: float | None = None) -> StateReport:
+    """The `state` message of one tick of the flight core; `body_radius_m` is the
+    follower's, so other vehicles know how much room this one takes."""
     estimate, sample, goal = tick.estimate, tick.telemetry, tick.goal
     nan = math.nan
     x, y = (estimate.x_m, estimate.y_m) if estimate is not None else (nan, nan)
@@ -159,6 +164,7 @@ def state_report(tick: TickSnapshot, *, vehicle: str, unix_time_s: float, link_c
         goal=goal,
         link_connected=link_connected,
         tick=figures,
+        body_radius_m=body_radius_m,
     )
 
 
@@ -177,6 +183,7 @@ def state_payload(report: StateReport) -> dict[str, object]:
         "estimate": {"sigma_m": _num(r.sigma_m), "fix_age_s": _num(r.fix_age_s, 3),
                      "fresh": r.fresh},
         "battery_pct": _num(r.battery_pct, 1),
+        "body_radius_m": _num(r.body_radius_m),
         "path": {"error_m": _num(r.path_error_m), "distance_to_goal_m": _num(r.distance_to_goal_m),
                  "goal": None if r.goal is None else _point(r.goal)},
         "link": {"connected": r.link_connected},
@@ -212,6 +219,28 @@ def obstacles_payload(*, vehicle: str, time_s: float, revision: int, inflation_m
     return {"schema": OBSTACLES, "vehicle": vehicle, "time_s": _num(time_s, 3),
             "revision": revision, "inflation_m": _num(inflation_m), "known": rects(known),
             "sensed": rects(sensed)}
+
+
+Predicted = tuple[float, float, float, float]
+"""One point of a prediction: (seconds after the message's `time_s`, x_m, y_m, radius_m of the
+disc the planner keeps clear of then: the object's own radius grown by its uncertainty, not
+by this vehicle's body and margin)."""
+
+
+def moving_payload(*, vehicle: str, time_s: float, now_s: float,
+                   tracked: Sequence[tuple[MovingObstacle, Sequence[Predicted]]],
+                   ) -> dict[str, object]:
+    """What the flight core tracks that moves (other vehicles, range objects), each with its
+    predicted track; `time_s` since the flight started, as in `state`, and `now_s` the same
+    moment on the core's clock, which `MovingObstacle.seen_s` is stamped on (for the ages)."""
+    return {"schema": MOVING, "vehicle": vehicle, "time_s": _num(time_s, 3), "objects": [
+        {"key": o.key, "kind": o.key.partition(":")[0], "x_m": _num(o.x_m), "y_m": _num(o.y_m),
+         "vx_mps": _num(o.vx_mps), "vy_mps": _num(o.vy_mps), "radius_m": _num(o.radius_m),
+         "sigma_m": _num(o.sigma_m), "age_s": _num(now_s - o.seen_s, 3),
+         "intent": [[_num(x), _num(y)] for x, y in o.intent],
+         "prediction": [{"ahead_s": _num(ahead_s, 3), "x_m": _num(x), "y_m": _num(y),
+                         "radius_m": _num(radius)} for ahead_s, x, y, radius in points]}
+        for o, points in tracked]}
 
 
 def event_payload(*, vehicle: str, time_s: float, unix_time_s: float, kind: EventKind,
@@ -293,26 +322,32 @@ def _nesting_depth_over(text: str, limit: int) -> bool:
     return False
 
 
-def decode_command(payload: bytes | None) -> dict[str, object] | Rejection:
-    """A command query's payload as a JSON object (`{}` for none); size and nesting depth
-    are checked before parsing."""
-    if not payload:
-        return {}
-    if len(payload) > MAX_COMMAND_BYTES:
-        return Rejection(f"payload of {len(payload)} bytes (at most {MAX_COMMAND_BYTES})")
+def decode_object(payload: bytes, *, max_bytes: int, max_depth: int) -> dict[str, object] | str:
+    """`payload` as a JSON object, or what is wrong with it; size and nesting depth are
+    checked before parsing, and NaN or Infinity tokens are refused."""
+    if len(payload) > max_bytes:
+        return f"payload of {len(payload)} bytes (at most {max_bytes})"
     try:
         text = payload.decode("utf-8")
     except UnicodeDecodeError:
-        return Rejection("payload is not UTF-8 text")
-    if _nesting_depth_over(text, MAX_JSON_DEPTH):
-        return Rejection(f"payload nests deeper than {MAX_JSON_DEPTH} levels")
+        return "payload is not UTF-8 text"
+    if _nesting_depth_over(text, max_depth):
+        return f"payload nests deeper than {max_depth} levels"
     try:
         data = json.loads(text, parse_constant=_no_constants)
     except ValueError as exc:  # JSONDecodeError is a ValueError
-        return Rejection(f"payload is not JSON: {exc}")
+        return f"payload is not JSON: {exc}"
     if not isinstance(data, dict):
-        return Rejection(f"payload must be a JSON object, got {type(data).__name__}")
+        return f"payload must be a JSON object, got {type(data).__name__}"
     return data
+
+
+def decode_command(payload: bytes | None) -> dict[str, object] | Rejection:
+    """A command query's payload as a JSON object (`{}` for none)."""
+    if not payload:
+        return {}
+    data = decode_object(payload, max_bytes=MAX_COMMAND_BYTES, max_depth=MAX_JSON_DEPTH)
+    return Rejection(data) if isinstance(data, str) else data
 
 
 def parse_command(kind: CommandKind, vehicle: str, payload: bytes | None,

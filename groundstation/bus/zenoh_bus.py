@@ -16,6 +16,9 @@ handed to the event loop with `call_soon_threadsafe` (at most `command_queue_siz
 flight), validated there (`schema.command_from`, then the runtime's goal check), queued in
 a bounded FIFO, and answered with acceptance or the reason. Refusals for the credential are
 also published as a `command` event, at most one a second, with how many there were.
+
+Other vehicles' `state` and `path` (`peers`) arrive on zenoh's threads too: each sample is
+checked there and left in a bounded `PeerMailbox` the flight loop polls without waiting.
 """
 
 from __future__ import annotations
@@ -37,9 +40,11 @@ import zenoh
 
 from groundstation.bus import schema
 from groundstation.bus.credential import Verifier, key_path, load_or_create_key
+from groundstation.bus.peers import PeerMailbox
 from groundstation.bus.rate_limit import TokenBucket
 from groundstation.bus.settings import DEFAULT_ENDPOINT, BusParams
 from groundstation.errors import ConfigError, InputError
+from groundstation.planning.geometry import RoomLike
 from groundstation.ports import GoalCheck, JsonObject
 from groundstation.types import OperatorCommand, OperatorGoal
 
@@ -165,6 +170,7 @@ class ZenohBus:
         self._session: zenoh.Session | None = None
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._queryables: list[zenoh.Queryable[None]] = []
+        self._subscribers: list[zenoh.Subscriber[None]] = []
         self._drain: asyncio.Task[None] | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._lock = threading.Lock()  # counters and hand-offs: zenoh's threads and the loop
@@ -190,6 +196,9 @@ class ZenohBus:
         for queryable in self._queryables:
             queryable.undeclare()  # type: ignore[no-untyped-call]
         self._queryables.clear()
+        for subscriber in self._subscribers:
+            subscriber.undeclare()  # type: ignore[no-untyped-call]
+        self._subscribers.clear()
         for publisher in self._publishers.values():
             publisher.undeclare()  # type: ignore[no-untyped-call]
         self._publishers.clear()
@@ -243,6 +252,20 @@ class ZenohBus:
                 congestion_control=zenoh.CongestionControl.DROP)
             self._publishers[key] = publisher
         return publisher
+
+    # ---- peers --------------------------------------------------------------------------
+
+    def peers(self, vehicle: str, room: RoomLike) -> PeerMailbox:
+        if self._session is None:
+            raise RuntimeError("peers() needs an open bus (async with)")
+        mailbox = PeerMailbox(schema.check_vehicle_name(vehicle), room, time.monotonic)
+
+        def on_sample(sample: zenoh.Sample) -> None:  # zenoh's thread: parse, hand over
+            mailbox.offer(str(sample.key_expr), sample.payload.to_bytes())
+
+        for key in (schema.ALL_STATES, schema.ALL_PATHS):
+            self._subscribers.append(self._session.declare_subscriber(key, on_sample))
+        return mailbox
 
     # ---- commands -----------------------------------------------------------------------
 

@@ -12,10 +12,10 @@ place of the planned path: take off, hold the point of the room with the most ro
 amplitude is the one asked for (default `AMPLITUDES`), lowered when its drift would not fit
 the room left around the hold point. The model-mismatch rule is off (the model is what is
 being measured); every other rule holds and an abort lands as in any flight. Then the
-excitation log `excitation.jsonl` is cut from the flight log: `groundstation identify
-DIR/excitation.jsonl`. Exit 0 when every axis was flown, 1 when the flight ended before
-(the log then holds the axes flown whole), 2 for bad input, 3 when the flight's record
-is incomplete (as for fly).
+excitation log `excitation.jsonl` is cut from the flight log (`groundstation identify
+DIR/excitation.jsonl`), and drawn in `excitation.png`. Exit 0 when every axis was flown, 1
+when the flight ended before (the log then holds the axes flown whole), 2 for bad input, 3
+when the flight's record is incomplete (as for fly).
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ HOLD_GAINS: dict[Axis, tuple[float, float]] = {"x": (0.12, 0.42), "y": (0.12, 0.
                                                "altitude": (0.5, 0.0), "yaw": (0.3, 0.0)}
 BODY_MARGIN_M = 0.1  # kept free around the drone's body while it drifts
 EXCITATION_NAME = "excitation.jsonl"
+FIGURE_NAME = "excitation.png"  # the commands and the outputs, per axis
 MISSION_ROOM_S = 60.0  # of the mission's time: take-off, climb, settling, landing
 
 
@@ -136,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         signals.append(AxisSignal(axis, axis_signal(min(asked[axis], limit), durations_s[axis],
                                                     period_s, seed=number + 1)))
     experiment = Experiment((hold_x, hold_y), tuple(signals), period_s)
-    setup = _for_the_experiment(setup, (hold_x, hold_y))
+    setup = for_the_experiment(setup, (hold_x, hold_y))
     out = args.out if args.out is not None else fresh_folder(setup)
     summary, lost = asyncio.run(fly_and_record(
         setup, uri, out, bus=None, fast=args.fast, seed=args.seed,
@@ -150,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out / EXCITATION_NAME}: "
           + (", ".join(f"{a.axis} {a.samples} samples{'' if a.complete else ' (cut short)'}"
                        for a in logged) or "no axis"))
+    if logged:
+        _draw(out)
     if lost:
         print(f"groundstation experiment: warning: the flight's record is incomplete: "
               f"{'; '.join(lost)}", file=sys.stderr)
@@ -157,7 +160,22 @@ def run(args: argparse.Namespace) -> int:
     return 0 if summary["outcome"] == "experiment_done" and len(whole) == len(args.axes) else 1
 
 
-def _for_the_experiment(setup: FlightSetup, hold: tuple[float, float]) -> FlightSetup:
+def _draw(out: Path) -> None:
+    """DIR/excitation.png from the log just written; a figure that cannot be written is a
+    warning (the log is what matters)."""
+    from groundstation.errors import InputError
+    from groundstation.identification.log import read_excitation_log
+    from groundstation.plots.excitation import draw_excitation
+
+    try:
+        draw_excitation(out / FIGURE_NAME, read_excitation_log(out / EXCITATION_NAME))
+    except InputError as exc:
+        print(f"groundstation experiment: warning: no figure: {exc}", file=sys.stderr)
+        return
+    print(f"wrote {out / FIGURE_NAME}")
+
+
+def for_the_experiment(setup: FlightSetup, hold: tuple[float, float]) -> FlightSetup:
     """Start (and hold) at `hold`, the gentle hold loop, no model-mismatch rule."""
     control = setup.control
     gentle = {f"pd_{axis}": replace(getattr(control, f"pd_{axis}"), gain=p, derivative_time_s=d)

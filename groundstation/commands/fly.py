@@ -1,16 +1,22 @@
 """`groundstation fly`: fly a scenario's mission, against the emulator or a MAVLink vehicle.
 
-    groundstation fly [--scenario FILE] [--link URI] [--fast] [--json] [--out DIR]
-                      [--config FILE] [--zenoh-listen ENDPOINT] [--no-zenoh] [--seed N]
+    groundstation fly [--scenario FILE] [--link URI] [--fast] [--vehicle NAME] [--json]
+                      [--out DIR] [--config FILE] [--zenoh-listen ENDPOINT]
+                      [--zenoh-connect ENDPOINT] [--no-zenoh] [--seed N]
                       [--view [--view-port N]] [--foxglove [HOST:PORT]]
 
 Without `--link` (or with `--link sim://`) the emulator runs in this process: in real time
 its own MAVLink endpoint and MJPEG camera serve on free 127.0.0.1 ports and the ground
 station's MAVLink adapter talks to them over real UDP, so a user can watch over zenoh;
 `--fast` flies it in lockstep instead, without sockets, as fast as the machine allows, the
-same flight for the same seed. `--link mavlink+udp://HOST:PORT` flies a MAVLink vehicle or
-a separately started `python -m sim_bridge` (listen on HOST:PORT, the default, or
-`?mode=connect` to send to it; docs/link.md); `--link ardrone://HOST` an AR.Drone 2.0.
+same flight for the same seed; on a scenario with `[[vehicles]]` it flies them all, each its
+own ground station, hearing the others on an in-process bus (runtime/fleet_flight.py), a
+log per vehicle in `--out DIR`/<name>/ and the fleet's summary at the end. `--vehicle NAME`
+flies that one of the `[[vehicles]]` (its start and goal, NAME on the bus, the others heard
+as peers: one ground station per drone, each in its own process).
+`--link mavlink+udp://HOST:PORT` flies a MAVLink vehicle or a separately started
+`python -m sim_bridge` (listen on HOST:PORT, the default, or `?mode=connect` to send to it;
+docs/link.md); `--link ardrone://HOST` an AR.Drone 2.0.
 
 While flying, one status line on stderr (in place on a terminal, a line every few seconds
 otherwise; `--view` also serves the live map in the browser and prints its address:
@@ -62,7 +68,12 @@ from groundstation.ports import Bus, Clock, DroneLink
 from groundstation.runtime.camera_feed import camera_feed
 from groundstation.runtime.flight_log import FlightLogWriter, read_flight_log
 from groundstation.runtime.flight_loop import FlightRuntime, TickView, tile_localizer
-from groundstation.runtime.mcap_log import DEFAULT_LIVE, MirroredLogWriter, live_address
+from groundstation.runtime.mcap_log import (
+    DEFAULT_LIVE,
+    FlightMcap,
+    MirroredLogWriter,
+    live_address,
+)
 from groundstation.runtime.records import TruePose, floor_snapshot, truth_records
 from groundstation.runtime.setup import FlightSetup, load_setup
 from groundstation.runtime.summary import format_summary, summarize
@@ -75,6 +86,7 @@ MCAP_NAME = "flight.mcap"
 BUS_OPEN_TIMEOUT_S = 10.0
 EXIT_LOG_INCOMPLETE = 3
 VIEW_DRAIN_S = 1.0
+AIRBORNE_M = 0.3  # a fleet's tracks are drawn above this height
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,7 +98,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "mavlink+udp://HOST:PORT[?mode=connect&...] or ardrone://HOST "
                         "(docs/link.md, docs/ardrone.md)")
     parser.add_argument("--fast", action="store_true",
-                        help="fly the in-process emulator in lockstep, faster than real time")
+                        help="fly the in-process emulator in lockstep, faster than real time "
+                        "(a scenario with [[vehicles]]: all of them, each its own ground "
+                        "station, on one in-process bus)")
+    parser.add_argument("--vehicle", metavar="NAME",
+                        help="fly vehicle NAME of the scenario's [[vehicles]]: its start and "
+                        "goal, publishing as NAME and hearing the others as peers")
     parser.add_argument("--json", action="store_true",
                         help="print the summary as one JSON object")
     parser.add_argument("--out", type=Path, metavar="DIR",
@@ -99,6 +116,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         type=zenoh_endpoint,
                         help="zenoh endpoint to listen on (repeatable; default "
                         "[runtime.zenoh] listen, tcp/127.0.0.1:7447)")
+    parser.add_argument("--zenoh-connect", action="append", metavar="ENDPOINT",
+                        type=zenoh_endpoint,
+                        help="zenoh endpoint to connect to: another vehicle's ground station, "
+                        "a router (repeatable; default [runtime.zenoh] connect, none)")
     parser.add_argument("--no-zenoh", action="store_true", help="publish nothing on zenoh")
     parser.add_argument("--seed", type=int, metavar="N",
                         help="the emulator's random seed (default: the scenario's [sim] seed)")
@@ -125,6 +146,10 @@ def link_uri(link: str | None, *, fast: bool, seed: int | None) -> str:
 def run(args: argparse.Namespace) -> int:
     uri = link_uri(args.link, fast=args.fast, seed=args.seed)
     setup = load_setup(scenario_path(args.scenario), args.config)
+    if args.vehicle is not None:
+        from groundstation.runtime.fleet_flight import vehicle_setup
+
+        setup = vehicle_setup(setup, args.vehicle)
     import cv2  # here, not at the top: `fly --help` stays light
 
     # One frame at a time in one worker: OpenCV's own threads would only compete with the
@@ -132,8 +157,10 @@ def run(args: argparse.Namespace) -> int:
     cv2.setNumThreads(1)
     if args.view and args.no_zenoh:
         raise InputError("--view draws what the zenoh bus carries: drop --no-zenoh")
-    bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen)
+    bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen, args.zenoh_connect)
     out = args.out if args.out is not None else fresh_folder(setup)
+    if args.fast and args.vehicle is None and setup.scenario.vehicles:
+        return _fly_fleet(setup, out, seed=args.seed, as_json=args.json)
     summary, lost = asyncio.run(fly_and_record(setup, uri, out, bus=bus, fast=args.fast,
                                           seed=args.seed, status=StatusLine(sys.stderr),
                                           view_port=args.view_port if args.view else None,
@@ -143,6 +170,32 @@ def run(args: argparse.Namespace) -> int:
         print(f"groundstation fly: warning: the flight's record is incomplete: "
               f"{'; '.join(lost)}", file=sys.stderr)
         return EXIT_LOG_INCOMPLETE
+    return 0
+
+
+def _fly_fleet(setup: FlightSetup, out: Path, *, seed: int | None, as_json: bool) -> int:
+    """Every vehicle of the scenario in lockstep, in this process (runtime/fleet_flight.py):
+    a flight log per vehicle in `out`/<name>/, the fleet's truth in `out`/fleet.json."""
+    from groundstation.runtime.fleet_flight import fleet_summary, fly_fleet, format_fleet_summary
+    from sim_bridge.config import sim_config_from_scenario
+    from sim_bridge.fleet_lockstep import LockstepFleet
+
+    async def fly() -> tuple[dict[str, Any], LockstepFleet]:
+        async with LockstepFleet(setup.scenario, sim_config_from_scenario(setup.scenario),
+                                 seed=seed) as fleet:
+            flights = await fly_fleet(setup, fleet, out=out)
+        return fleet_summary(flights, fleet.score()), fleet
+
+    summary, fleet = asyncio.run(fly())
+    (out / "fleet.json").write_text(json.dumps(summary, indent=2) + "\n")
+    from groundstation.plots.fleet import save_fleet_png  # matplotlib: when drawn
+
+    tracks = {name: [(p.t_s, p.x_m, p.y_m) for p in drone.trajectory() if p.z_m > AIRBORNE_M]
+              for name, drone in zip(fleet.links, fleet.fleet.drones, strict=True)}
+    save_fleet_png(out / "fleet.png", setup.scenario, tracks,
+                   title=f"{setup.scenario.name}: {summary['reached']}/{len(tracks)} reached, "
+                   f"{summary['collisions']} collisions")
+    print(json.dumps(summary) if as_json else format_fleet_summary(summary), flush=True)
     return 0
 
 
@@ -157,14 +210,17 @@ def scenario_path(given: Path | None) -> Path:
                      "give --scenario FILE")
 
 
-def _bus_params(setup: FlightSetup, listen: list[str] | None) -> BusParams:
+def _bus_params(setup: FlightSetup, listen: list[str] | None,
+                connect: list[str] | None) -> BusParams:
     params = setup.runtime.zenoh
-    if not listen:
-        return params
     try:
-        return replace(params, listen=tuple(listen))
+        if listen:
+            params = replace(params, listen=tuple(listen))
+        if connect:
+            params = replace(params, connect=tuple(connect))
     except ValueError as exc:  # FieldError: a malformed endpoint
-        raise InputError(f"--zenoh-listen: {exc}") from None
+        raise InputError(f"--zenoh-listen / --zenoh-connect: {exc}") from None
+    return params
 
 
 def fresh_folder(setup: FlightSetup) -> Path:
@@ -270,7 +326,8 @@ async def fly_and_record(setup: FlightSetup, uri: str, out: Path, *, bus: BusPar
             registry = LinkRegistry()
             registry.register(MAVLINK_SCHEME,
                               lambda u: _mavlink_link(u, mavlink, setup, tlog))
-            registry.register("ardrone", lambda u: _ardrone(u, runtime.connect_timeout_s))
+            registry.register("ardrone",
+                              lambda u: _ardrone(u, runtime.connect_timeout_s, writer.mcap))
             emulated: _Emulated | None = None
             clock: Clock = EventLoopClock()
             if uri.split("://", 1)[0] == "sim":
@@ -394,12 +451,14 @@ def _lost_records(writer: FlightLogWriter, records: list[dict[str, Any]]) -> lis
     return lost
 
 
-def _ardrone(uri: str, connect_timeout_s: float) -> DroneLink:
-    """An AR.Drone 2.0 link (imported when asked for: its video decoder is heavy)."""
+def _ardrone(uri: str, connect_timeout_s: float, mcap: FlightMcap) -> DroneLink:
+    """An AR.Drone 2.0 link (imported when asked for: its video decoder is heavy), its raw
+    traffic recorded in flight.mcap."""
     from groundstation.link.ardrone.adapter import ArdroneUdpLink
     from groundstation.link.ardrone.params import ArdroneParams
 
-    return ArdroneUdpLink.from_uri(uri, ArdroneParams(connect_timeout_s=connect_timeout_s))
+    return ArdroneUdpLink.from_uri(uri, ArdroneParams(connect_timeout_s=connect_timeout_s),
+                                   traffic=mcap.record_link)
 
 
 def _write_truth(writer: FlightLogWriter, emulator: Emulator, start_s: float) -> None:

@@ -116,16 +116,13 @@ def _table(fits: dict[Axis, AxisFit]) -> str:
     return "\n".join(rows)
 
 
-_UNITS: dict[Axis, str] = {"x": "forward velocity [m/s]", "y": "left velocity [m/s]",
-                           "altitude": "height [m]", "yaw": "heading [rad]"}
-
-
 def _draw(file: Path, fits: dict[Axis, AxisFit]) -> None:
     """One row per axis: the measured output and the model's simulation, the held-out part
     shaded."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from groundstation.plots.excitation import OUTPUT_UNITS
     from groundstation.plots.room import save_figure
 
     fig = Figure(figsize=(12, 2.6 * len(fits)), layout="constrained")
@@ -140,7 +137,7 @@ def _draw(file: Path, fits: dict[Axis, AxisFit]) -> None:
         ax.set_title(f"{axis}: K {p.gain:.3g}, tau {p.time_constant_s:.3g} s, delay "
                      f"{p.delay_s:.3g} s{', integrating' if p.integrating else ''}; "
                      f"fit {f.fit_pct:.1f} %", fontsize=9)
-        ax.set_ylabel(_UNITS[axis])
+        ax.set_ylabel(OUTPUT_UNITS[axis])
     axes[0].legend(fontsize=8, loc="upper right")
     axes[-1].set_xlabel("time from the axis's first sample [s]")
     save_figure(fig, file, dpi=100, format="png")

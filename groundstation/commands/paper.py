@@ -2,7 +2,8 @@
 
     groundstation paper [--out DIR] [--quick]
 
-Eq. (1) plant steps and the emulator against them, eq. (8) loops (`tune`), Figs. 6, 7, 9,
+Eq. (1) plant steps and the emulator stepped against them through the real MAVLink link
+(about 30 s in real time over UDP on 127.0.0.1), eq. (8) loops (`tune`), Figs. 6, 7, 9,
 10 (the planner), 12 (the compensation field), 13 (known, sensed and inflated obstacles) and
 14 (a lockstep flight, `fly --fast`), with fixed seeds, then report.md (one table: claim,
 figure, measured number, whether it holds) and results.json. `--quick` draws one Fig. 9

@@ -1,9 +1,12 @@
 """`groundstation watch`: print the live state of every vehicle heard on the zenoh bus.
 
 It opens a zenoh client session to the ground station's endpoint (default
-tcp/127.0.0.1:7447, multicast scouting off), subscribes to `groundstation/*/state` and shows
-one line per vehicle, refreshed `--rate-hz` times a second (in place on a terminal, appended
-otherwise); `--json` prints every message as it arrives instead. Ctrl-C ends it cleanly.
+tcp/127.0.0.1:7447, multicast scouting off), subscribes to `groundstation/*/state` and
+`groundstation/*/moving` and shows one line per vehicle (its name in its own colour on a
+terminal), each followed by what its flight core tracks that moves (the other vehicles, moving
+range objects) with where it predicts them at the end of its horizon, refreshed `--rate-hz`
+times a second (in place on a terminal, appended otherwise); `--json` prints every message as
+it arrives instead. Ctrl-C ends it cleanly.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from groundstation.cli_args import count, number_in
 from groundstation.errors import InputError
 
 SILENT_AFTER_S = 1.0  # a vehicle quieter than this is shown as silent
+COLOURS = (34, 32, 33, 35, 36, 31)  # ANSI foregrounds, one a vehicle in the order heard
 
 
 def add_connection_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_connection_arguments(parser)  # reading the state needs no operator key
     parser.add_argument("--vehicle", default="*", help="only this vehicle (default: all)")
     parser.add_argument("--json", action="store_true",
-                        help="print each state message as it arrives, one JSON object a line")
+                        help="print each state and moving message as it arrives, one JSON "
+                             "object a line")
     parser.add_argument("--rate-hz", type=number_in(0.1, 100.0), default=2.0,
                         help="display refresh rate (default 2)")
     parser.add_argument("--count", type=count, default=0,
@@ -71,17 +76,21 @@ def run(args: argparse.Namespace) -> int:
             inbox.put_nowait(sample)
 
     try:
-        subscriber = session.declare_subscriber(f"{schema.KEY_ROOT}/{vehicle}/state", on_sample)
+        subscribers = [session.declare_subscriber(f"{schema.KEY_ROOT}/{vehicle}/{topic}",
+                                                  on_sample) for topic in ("state", "moving")]
         try:
             return _show(inbox, args, sys.stdout)
         finally:
-            subscriber.undeclare()  # type: ignore[no-untyped-call]
+            for subscriber in subscribers:
+                subscriber.undeclare()  # type: ignore[no-untyped-call]
     finally:
         session.close()  # type: ignore[no-untyped-call]
 
 
 def _show(inbox: queue.Queue[zenoh.Sample], args: argparse.Namespace, out: TextIO) -> int:
     seen: dict[str, _Seen] = {}
+    moving: dict[str, dict[str, Any]] = {}  # each vehicle's newest `moving` message
+    colours: dict[str, int] = {}
     bad = received = 0
     start_s = time.monotonic()
     period_s = 1.0 / args.rate_hz
@@ -99,21 +108,31 @@ def _show(inbox: queue.Queue[zenoh.Sample], args: argparse.Namespace, out: TextI
                 sample = inbox.get(timeout=min(period_s, 0.1))
             except queue.Empty:
                 sample = None
-            if sample is not None:
-                state = _parse(sample)
-                if state is None:
-                    bad += 1
+            message = None if sample is None else _parse(sample)
+            if sample is not None and message is None:
+                bad += 1
+            elif message is not None:
+                name = str(message.get("vehicle", sample.key_expr if sample else ""))
+                colours.setdefault(name, COLOURS[len(colours) % len(COLOURS)])
+                if message["schema"] == schema.MOVING:
+                    moving[name] = message
                 else:
                     received += 1
-                    name = str(state.get("vehicle", sample.key_expr))
                     old = seen.get(name)
-                    seen[name] = _Seen(state, time.monotonic(), (old.messages if old else 0) + 1)
-                    if args.json:
-                        print(json.dumps(state), file=out, flush=True)
+                    seen[name] = _Seen(message, time.monotonic(),
+                                       (old.messages if old else 0) + 1)
+                if args.json:
+                    print(json.dumps(message), file=out, flush=True)
             if not args.json and time.monotonic() >= next_draw_s and seen:
                 next_draw_s += period_s
-                lines = [_line(name, s, time.monotonic()) for name, s in sorted(seen.items())]
+                lines = []
+                for name, s in sorted(seen.items()):
+                    shown = f"\x1b[1;{colours[name]}m{name:<12}\x1b[0m" if in_place else name
+                    lines.append(_line(shown, s, time.monotonic()))
+                    lines += [_moving_line(o) for o in moving.get(name, {}).get("objects", [])
+                              if isinstance(o, dict)]
                 if in_place and lines_drawn:
+                    lines += [""] * (lines_drawn - len(lines))  # a tracked object went: blank it
                     out.write(f"\x1b[{lines_drawn}F")
                 out.write("".join(f"{line}\x1b[K\n" if in_place else f"{line}\n"
                                   for line in lines))
@@ -128,22 +147,45 @@ def _show(inbox: queue.Queue[zenoh.Sample], args: argparse.Namespace, out: TextI
 
 
 def _parse(sample: zenoh.Sample) -> dict[str, Any] | None:
+    """A `state` (any version) or a `groundstation.moving/1` message; None for anything else."""
     try:
         data = json.loads(sample.payload.to_bytes())
     except (ValueError, UnicodeDecodeError):
         return None
-    if not isinstance(data, dict) or not str(data.get("schema", "")).startswith(
-            schema.STATE.split("/")[0] + "/"):
+    if not isinstance(data, dict):
         return None
-    return data
+    name = str(data.get("schema", ""))
+    if name.startswith(schema.STATE.split("/")[0] + "/") or (
+            name == schema.MOVING and isinstance(data.get("objects"), list)):
+        return data
+    return None
+
+
+def _moving_line(tracked: dict[str, Any]) -> str:
+    """One thing a vehicle tracks that moves: where it was seen, where it is predicted last."""
+
+    def num(source: dict[str, Any], key: str, fmt: str) -> str:
+        return _number(source.get(key), fmt)
+
+    prediction = [p for p in tracked.get("prediction") or [] if isinstance(p, dict)]
+    ahead = (f"  -> x {num(prediction[-1], 'x_m', '6.2f')} y {num(prediction[-1], 'y_m', '6.2f')}"
+             f" m in {num(prediction[-1], 'ahead_s', '.1f')} s" if prediction else "")
+    return (f"  tracks {tracked.get('key', '?')!s:<14}"
+            f" x {num(tracked, 'x_m', '6.2f')} y {num(tracked, 'y_m', '6.2f')} m"
+            f"  v {num(tracked, 'vx_mps', '5.2f')} {num(tracked, 'vy_mps', '5.2f')} m/s"
+            f"  r {num(tracked, 'radius_m', '.2f')} m  sigma {num(tracked, 'sigma_m', '.3f')} m"
+            f"  age {num(tracked, 'age_s', '.1f')} s{ahead}")
+
+
+def _number(value: object, fmt: str) -> str:
+    return format(value, fmt) if isinstance(value, int | float) else "-"
 
 
 def _line(name: str, seen: _Seen, now_s: float) -> str:
     s = seen.state
 
     def num(section: str, key: str, fmt: str) -> str:
-        value = (s.get(section) or {}).get(key) if section else s.get(key)
-        return format(value, fmt) if isinstance(value, int | float) else "-"
+        return _number((s.get(section) or {}).get(key) if section else s.get(key), fmt)
 
     yaw = (s.get("pose") or {}).get("yaw_rad")
     yaw_deg = f"{math.degrees(yaw):6.1f}" if isinstance(yaw, int | float) else "     -"

@@ -14,6 +14,8 @@ the flight ended. The runtime reads nothing else of it.
            pose in fix_land_after_s, or found landing by itself: LANDING)
     ALTITUDE --at altitude, a fresh tile fix--> plan --> FOLLOW (or NO_PATH)
     FOLLOW --a sensed obstacle in the path's corridor--> re-plan --> FOLLOW (or NO_PATH)
+    FOLLOW --a moving obstacle's prediction meets the path--> re-plan around it, or hold
+           while none clears it (flight/traffic.py), then on
     FOLLOW --arrived--> HOVER --arrival_hover_s--> LANDING --landed--> LANDED
     NO_PATH --no_path_land_after_s--> LANDING;  any airborne phase --safety LAND--> LANDING
     any supervised phase --the plant parts from eq. (1) (flight/health.py)--> HOVER for
@@ -53,6 +55,7 @@ from groundstation.flight.estimator import Estimate, PoseEstimator
 from groundstation.flight.events import EventKind, FlightEvent
 from groundstation.flight.experiment import Experiment
 from groundstation.flight.health import HealthMonitor
+from groundstation.flight.moving import MovingObstacle
 from groundstation.flight.navigator import (
     DesignedPath,
     Navigator,
@@ -63,6 +66,7 @@ from groundstation.flight.navigator import (
     no_timer,
 )
 from groundstation.flight.params import FlightParams
+from groundstation.flight.peers import PeerTracker
 from groundstation.flight.safety import (
     LOSS_REASONS,
     Action,
@@ -82,6 +86,8 @@ from groundstation.flight.tick_io import (
     TickOutput,
     TickSnapshot,
 )
+from groundstation.flight.traffic import Traffic, TrafficParams
+from groundstation.planning.moving_obstacles import Conflict, MovingParams
 from groundstation.planning.params import PlannerParams
 from groundstation.scenario import Scenario
 from groundstation.types import (
@@ -103,6 +109,7 @@ ACCEPTS_GOALS = frozenset({Phase.CHECKS, Phase.TAKEOFF, Phase.ALTITUDE, Phase.FO
                            Phase.HOVER, Phase.NO_PATH})
 _NAN_XY = (math.nan, math.nan)
 CLEARANCE_SPACING_M = 0.05  # the room to stop is sampled this often along a path
+REJECTION_EVERY_S = 5.0  # the same rejected peer payload is told at most this often
 
 
 @dataclass(slots=True)
@@ -117,6 +124,7 @@ class FlightCounters:
     ranges_used: int = 0
     ranges_ignored: int = 0  # no fresh pose to place them with
     nan_commands: int = 0  # a non-finite controller output, sent as HOVER
+    peers_rejected: int = 0  # other vehicles' payloads the bus refused
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -128,7 +136,7 @@ class FlightCore:
     def __init__(self, scenario: Scenario, params: FlightParams, control: ControlParams,
                  plant: PlantParams, planner: PlannerParams, *, start_s: float,
                  plan_timer: PlanTimer = no_timer, plan_beside: bool = False,
-                 experiment: Experiment | None = None) -> None:
+                 experiment: Experiment | None = None, vehicle: str = "") -> None:
         self.scenario = scenario
         # An identification experiment flown in place of the planned path (flight/experiment.py)
         self.experiment = experiment
@@ -145,6 +153,13 @@ class FlightCore:
         self.start_s = start_s
         self.estimator = PoseEstimator(params.estimator)
         self.navigator = Navigator(scenario, planner, params.obstacle_map, plan_timer=plan_timer)
+        # Other vehicles (heard on the bus) and range tracks: what moves (flight/traffic.py).
+        self.peers = PeerTracker()
+        self.traffic = Traffic(vehicle, MovingParams(
+            body_radius_m=control.follower.body_radius_m,
+            safety_margin_m=planner.safety_margin_m), TrafficParams())
+        self._moving: tuple[MovingObstacle, ...] = ()
+        self._rejections_told: dict[str, float] = {}  # a rejection's message: last told
         room, margin = scenario.room, params.safety.geofence_margin_m
         self.fence = Geofence(room.x_min_m + margin, room.x_max_m - margin,
                               room.y_min_m + margin, room.y_max_m - margin)
@@ -196,9 +211,13 @@ class FlightCore:
             self._on_action(result, now)
         for operator in inputs.commands:
             self._on_operator(operator, now)
+        self.peers.update(inputs.peers)
+        self._peer_rejections(inputs.peer_rejections, now)
+        peers = self.peers.moving(now)
         for answer in inputs.plans:
             self._on_plan(answer, now)
-        self._absorb_ranges(inputs)
+        self._absorb_ranges(inputs, peers)
+        self._moving = (*peers, *self.navigator.tracks(now))
         command = self._act(inputs, now)
         if command is not None and not command.is_finite():
             self.counters.nan_commands += 1
@@ -251,6 +270,15 @@ class FlightCore:
 
     # ---- inputs ---------------------------------------------------------------------------
 
+    def _peer_rejections(self, rejections: Sequence[str], now: float) -> None:
+        """A rejected peer payload is an event; the same one again (a peer publishing no
+        pose before its first fix, at every tick) at most every REJECTION_EVERY_S."""
+        for why in rejections:
+            self.counters.peers_rejected += 1
+            if now - self._rejections_told.get(why, -math.inf) >= REJECTION_EVERY_S:
+                self._rejections_told[why] = now
+                self._event(now, "peer", f"rejected: {why}")
+
     def _link(self, connected: bool, now: float) -> None:
         if connected != self._link_connected:
             self._link_connected = connected
@@ -292,7 +320,7 @@ class FlightCore:
                 self.supervisor.observe_fix(report.capture_time_s, ok)
         return newest
 
-    def _absorb_ranges(self, inputs: TickInputs) -> None:
+    def _absorb_ranges(self, inputs: TickInputs, peers: Sequence[MovingObstacle]) -> None:
         sensing = self.phase in (Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH)
         estimate = self._estimate
         for sweep in inputs.ranges:
@@ -301,7 +329,7 @@ class FlightCore:
                 self.counters.ranges_ignored += 1
                 continue
             self.counters.ranges_used += 1
-            if self.navigator.sense(pose, sweep):
+            if self.navigator.sense(pose, sweep, peers):
                 self._obstacles_changed = True
 
     def _on_action(self, result: ActionResult, now: float) -> None:
@@ -496,6 +524,9 @@ class FlightCore:
                 and self.status is not None \
                 and self.navigator.blocked(self.status.previous_waypoint):
             self._plan(now, "replan")
+        if self.phase is Phase.FOLLOW and not self._recovering and self._pending is None \
+                and self._mismatch_s is None and self.experiment is None:
+            self._give_way(now)
         verdict = self._assess(now, estimate)
         if verdict.action is Action.LAND:
             self._land(now, "failsafe_" + verdict.reasons[0])
@@ -517,7 +548,7 @@ class FlightCore:
         elif phase is Phase.ALTITUDE:
             self._altitude(now, estimate, verdict)
         elif phase is Phase.FOLLOW and self._pending is None and self.status is not None \
-                and self.status.arrived:
+                and self.status.arrived and self.traffic.held_s is None:
             self.reached = True
             goal = self.navigator.goal
             self._enter(Phase.HOVER, now, f"arrived at ({goal[0]:g}, {goal[1]:g})")
@@ -572,10 +603,12 @@ class FlightCore:
             self._event(now, "model_mismatch", "the plant parts from its model: velocity "
                         f"prediction error {report.error_rms_mps:.2f} m/s RMS against "
                         f"{report.motion_rms_mps:.2f} m/s predicted change, response "
-                        f"{report.response_gain:.2f} of the model's: hovering, then "
+                        f"{report.response_gain:.2f} of the model's, "
+                        f"{report.unexplained_rms_mps:.2f} m/s unexplained: hovering, then "
                         "landing", {"error_rms_mps": report.error_rms_mps,
                                     "motion_rms_mps": report.motion_rms_mps,
                                     "response_gain": report.response_gain,
+                                    "unexplained_rms_mps": report.unexplained_rms_mps,
                                     "phase": self.phase.value})
         if now - self._mismatch_s >= self.params.mission.abort_hover_s:
             self._land(now, "model_mismatch")
@@ -659,6 +692,10 @@ class FlightCore:
             self._no_path(now, "no fresh pose to plan from")
             return
         start = (estimate.x_m, estimate.y_m)
+        self.navigator.moving_boxes = self.traffic.boxes(self._moving, now, start,
+                                                         self.navigator.goal)
+        if reason == "traffic":
+            self.traffic.planned_s = now
         if self.plan_beside:
             self._pending = self._asked = self.navigator.request(start, now - self.start_s,
                                                                  reason)
@@ -680,6 +717,8 @@ class FlightCore:
 
     def _planned(self, now: float, designed: DesignedPath | None, reason: PathReason,
                  start: tuple[float, float]) -> None:
+        if self.navigator.moving_boxes and self._held_for_traffic(now, designed):
+            return
         if designed is None:
             plan = self.navigator.last_plan
             why = f"{plan.outcome}: {plan.reason}" if plan is not None else "no plan"
@@ -693,6 +732,10 @@ class FlightCore:
         if reason == "replan":
             self._event(now, "replan", f"re-planned around a sensed obstacle (path "
                         f"{designed.revision})", details)
+        elif reason == "traffic":
+            self._event(now, "peer", "re-planned around the predictions of "
+                        f"{', '.join(o.key for o in self._moving)} (path {designed.revision})",
+                        details)
         if self.phase is not Phase.FOLLOW:
             self._enter(Phase.FOLLOW, now, f"path {designed.revision} ({reason}): "
                         f"{len(designed.waypoints)} waypoints", details)
@@ -704,10 +747,72 @@ class FlightCore:
                                                 self.params.mission.cruise_speed_mps),
                                    self._clearance(designed.waypoints))
         self.status = None
+        self.traffic.held_s = None
         self._path_length_m = _length_m(designed.waypoints)
         self._path_changed = True
         if self.supervisor is not None:
             self.supervisor.reset_progress()  # progress is measured along this path now
+
+    def _give_way(self, now: float) -> None:
+        """FOLLOW among things that move (flight/traffic.py): re-plan around their
+        predictions on a conflict (rate-limited), hold when one is imminent; held, try again
+        every `replan_every_s` until a path is clear of them."""
+        traffic, estimate = self.traffic, self._estimate
+        if estimate is None or not estimate.fresh:
+            return
+        if traffic.held_s is not None:
+            if traffic.may_plan(now):
+                self._plan(now, "traffic")
+            return
+        conflict = self._conflict(now)
+        if conflict is None:
+            return
+        if traffic.may_plan(now):
+            self._plan(now, "traffic")
+        elif traffic.imminent(conflict):
+            self._hold_for(now, conflict)
+
+    def _conflict(self, now: float, waypoints: tuple[tuple[float, float], ...] | None = None,
+                  ) -> Conflict | None:
+        """The soonest conflict over the horizon of the path still ahead (of `waypoints`,
+        by default the current path from the drone's projection on it)."""
+        estimate = self._estimate
+        if not self._moving or estimate is None:
+            return None
+        if waypoints is None:
+            path, status = self.navigator.path, self.status
+            if path is None or status is None:
+                return None
+            waypoints = path.waypoints[status.previous_waypoint + 1:]
+        return self.traffic.conflict(((estimate.x_m, estimate.y_m), *waypoints),
+                                     self.params.mission.cruise_speed_mps, self._moving, now)
+
+    def _held_for_traffic(self, now: float, designed: DesignedPath | None) -> bool:
+        """A plan among moving obstacles: hold instead of flying it when it found no path
+        or its path meets a prediction soon (and stay in FOLLOW, where `_give_way` tries
+        again), True; False when the path is to be flown."""
+        conflict = None if designed is None else self._conflict(now, designed.waypoints)
+        if designed is not None and not self.traffic.imminent(conflict):
+            return False
+        if conflict is None:
+            plan = self.navigator.last_plan
+            why = f"no path clear of {', '.join(o.key for o in self._moving)}" + (
+                f" ({plan.outcome})" if plan is not None else "")
+        else:
+            why = f"{conflict.key} in {conflict.in_s:.2f} s"
+        self._hold_for(now, why)
+        return True
+
+    def _hold_for(self, now: float, why: Conflict | str) -> None:
+        """Hold where the drone is for things that move, until a path is clear of them."""
+        if isinstance(why, Conflict):
+            why = f"{why.key} in {why.in_s:.2f} s"
+        if self.traffic.held_s is None:
+            self._hold_position()
+            self.traffic.held_s = now
+            self._event(now, "peer", f"holding: {why}")
+        if self.phase is not Phase.FOLLOW:
+            self._enter(Phase.FOLLOW, now, f"holding for moving obstacles ({why})")
 
     def _clearance(self, waypoints: tuple[tuple[float, float], ...]) -> Clearance:
         """The room to stop along `waypoints`, from the map as it is now."""
@@ -767,6 +872,8 @@ class FlightCore:
 
     def _enter(self, phase: Phase, now: float, message: str,
                details: Mapping[str, object] | None = None) -> None:
+        if phase is not Phase.FOLLOW:
+            self.traffic.held_s = None
         self.phase = phase
         self._phase_since_s = now
         self._event(now, "phase", f"{phase.value}: {message}",
@@ -794,7 +901,7 @@ class FlightCore:
             fixes=tuple(inputs.fixes), ranges=len(inputs.ranges), estimate=self._estimate,
             path=navigator.path, goal=navigator.goal,
             follower=self.status if self.phase in (Phase.FOLLOW, Phase.HOVER) else None,
-            obstacles=obstacles)
+            obstacles=obstacles, moving=self._moving)
 
 
 def _length_m(waypoints: tuple[tuple[float, float], ...]) -> float:

@@ -11,13 +11,14 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 EventKind = Literal["phase", "replan", "failsafe", "command", "link", "handover",
-                    "model_mismatch", "excitation"]
+                    "model_mismatch", "excitation", "peer"]
 
 
 @dataclass(frozen=True, slots=True)
 class FlightEvent:
     """Something that happened: a phase change, a re-plan, a failsafe, a command, the link,
-    the plant parting from its model, an identification experiment's axis."""
+    the plant parting from its model, an identification experiment's axis, another vehicle
+    (a rejected payload, a hold or a re-plan for it)."""
 
     time_s: float  # since the flight started
     kind: EventKind

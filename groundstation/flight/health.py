@@ -5,19 +5,26 @@ eq. (1) (first order plus dead time, the `AxisPlant` of x and of y) predicts for
 the sample `model_horizon_s` earlier and the commands sent since (each held until the next,
 delayed by the model's dead time). Over the last `model_window_s`, for x and y together:
 
-- the prediction error r = measured - predicted, and
-- the change the model predicted, m = predicted - the earlier sample.
+- the change the model predicted, m = predicted - the earlier sample,
+- the prediction error r = measured - predicted, so the measured change is d = m + r, and
+- what the model leaves unexplained once its change is scaled down to fit: e = d - k m,
+  k = sum(d m) / sum(m m) (the response gain) clipped to [0, 1].
 
 The plant no longer fits its model when
 
-    rms(r) > model_error_mps  and  rms(r) > model_error_ratio * rms(m)
+    rms(e) > model_error_mps  and  rms(e) > model_error_ratio * rms(m)
 
-the first above the flow sensor's noise and the drift a hover sees, the second a departure
-that grows with what the loop asks of the drone. With the model right, r is the sensor's
-noise; a plant with another gain, lag or dead time answers each command differently, and a
-loop tuned for the model on a much faster plant starts to ring, which makes r grow like m.
-A slower, weaker plant (the loop then only sluggish) parts much less (docs/control.md, "The
-loop's health", has the figures). The flight core then hovers and lands (`model_mismatch`).
+in every window for `model_persist_s` on end: the first above the flow sensor's noise, a
+hover's drift and a lossy link's misses, the second a departure that grows with what the
+loop asks of the drone, the third longer than a lossy link's worst burst of misses (a wrong
+plant's error grows swing after swing, it does not pass). Why scaled down: a
+command the link lost (or delivered late) leaves the drone flying the one before, so it
+makes less of the predicted change, in the predicted shape: k < 1 absorbs it. A plant the
+loop does not fit answers in another shape (a faster plant under a loop tuned for eq. (1)
+rings at its own period, out of phase with the prediction), or more than predicted (k > 1,
+not absorbed): e grows like m. A slower, weaker plant (the loop then only sluggish) parts
+much less (docs/control.md, "The loop's health", has the figures). The flight core then
+hovers and lands (`model_mismatch`).
 Pure: time is an argument.
 """
 
@@ -26,7 +33,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from groundstation.control.plant import AxisPlant
 from groundstation.flight.safety import SafetyParams
@@ -39,6 +46,7 @@ class HealthReport:
     error_rms_mps: float  # rms(r)
     motion_rms_mps: float  # rms(m)
     response_gain: float  # sum(d m) / sum(m m), d = m + r the measured change: 1 fits
+    unexplained_rms_mps: float  # rms(e), e = d - k m, k the response gain clipped to [0, 1]
     mismatch: bool
 
 
@@ -49,12 +57,14 @@ class HealthMonitor:
     def __init__(self, params: SafetyParams, plant_x: AxisPlant, plant_y: AxisPlant) -> None:
         self.horizon_s, self.window_s = params.model_horizon_s, params.model_window_s
         self.error_mps, self.error_ratio = params.model_error_mps, params.model_error_ratio
+        self.persist_s = params.model_persist_s
         self._plants = (plant_x, plant_y)
         longest_delay_s = max(plant_x.delay_s, plant_y.delay_s)
         self._keep_s = self.window_s + self.horizon_s + longest_delay_s + 1.0
         self._commands: deque[tuple[float, float, float]] = deque()  # (t, forward, left)
         self._samples: deque[tuple[float, float, float]] = deque()  # (t, vx, vy)
         self._terms: deque[tuple[float, float, float, float]] = deque()  # (t, mm, rr, rm)
+        self._parted_since_s: float | None = None  # the windows past the limits: since when
 
     def command(self, time_s: float, forward: float, left: float) -> None:
         """The command sent at `time_s`, held until the next one."""
@@ -67,6 +77,7 @@ class HealthMonitor:
         self._commands.clear()
         self._samples.clear()
         self._terms.clear()
+        self._parted_since_s = None
 
     def velocity(self, time_s: float, vx_mps: float, vy_mps: float) -> None:
         """A body-velocity sample: predicted from the one `horizon_s` before it."""
@@ -89,17 +100,36 @@ class HealthMonitor:
         self._terms.append((time_s, mm, rr, rm))
         while self._terms and self._terms[0][0] < time_s - self.window_s:
             self._terms.popleft()
+        if not self._figures().mismatch:
+            self._parted_since_s = None
+        elif self._parted_since_s is None:
+            self._parted_since_s = time_s
 
     def report(self) -> HealthReport:
+        """The newest window's figures; a mismatch once the windows have been past the
+        limits for `model_persist_s` on end (a lossy link's bursts pass sooner)."""
+        figures = self._figures()
+        since_s = self._parted_since_s
+        held = since_s is not None and self._terms[-1][0] - since_s >= self.persist_s
+        return replace(figures, mismatch=held)
+
+    def _figures(self) -> HealthReport:
+        """The newest window's figures, `mismatch` whether they are past the limits."""
         n = 2 * len(self._terms)
         if n == 0 or self._terms[-1][0] - self._terms[0][0] < self.window_s - self.horizon_s:
-            return HealthReport(0.0, 0.0, 1.0, mismatch=False)  # not a whole window yet
+            return HealthReport(0.0, 0.0, 1.0, 0.0, mismatch=False)  # not a whole window yet
         mm = sum(t[1] for t in self._terms)
-        error_rms = math.sqrt(sum(t[2] for t in self._terms) / n)
-        motion_rms = math.sqrt(mm / n)
-        gain = 1.0 + sum(t[3] for t in self._terms) / mm if mm > 0 else 1.0
-        mismatch = error_rms > self.error_mps and error_rms > self.error_ratio * motion_rms
-        return HealthReport(error_rms, motion_rms, gain, mismatch)
+        rr = sum(t[2] for t in self._terms)
+        rm = sum(t[3] for t in self._terms)
+        gain = 1.0 + rm / mm if mm > 0 else 1.0
+        # e = r + s m with s = 1 - k: the part of the change the drone left out, in the
+        # model's shape (a lost command's), is not held against the model
+        shortfall = 1.0 - min(max(gain, 0.0), 1.0)
+        unexplained_sq = max(rr + 2.0 * shortfall * rm + shortfall * shortfall * mm, 0.0)
+        unexplained = math.sqrt(unexplained_sq / n)
+        motion = math.sqrt(mm / n)
+        mismatch = unexplained > self.error_mps and unexplained > self.error_ratio * motion
+        return HealthReport(math.sqrt(rr / n), motion, gain, unexplained, mismatch)
 
     def _predict(self, axis: int, start_s: float, start_mps: float, end_s: float
                  ) -> float | None:

@@ -4,7 +4,9 @@ The navigator knows the room and its known obstacles (red), accumulates the obst
 range sensor finds (`ObstacleMap`: black, then orange once sensed) and designs paths with the
 planner (`plan_path`, MPFM with the global layer by default). A sensed obstacle that enters
 the remaining path's inflated corridor (closer than the safety margin, `path_blocked_by_any`)
-makes the path obsolete: the mission re-plans from where the drone is. Every path is kept with its
+makes the path obsolete: the mission re-plans from where the drone is. Things that move
+(other vehicles, range tracks) are not in the map: the core re-plans around their
+predictions (`moving_boxes`, planning/moving_obstacles.py). Every path is kept with its
 revision, reason and time, for the bus, the log and the flight plot; how long the planner
 took is read with the `plan_timer` given (none by default: the navigator reads no clock).
 """
@@ -19,7 +21,9 @@ from typing import Literal
 
 import numpy as np
 
+from groundstation.flight.moving import MovingObstacle
 from groundstation.flight.obstacle_map import Box, ObstacleMap, ObstacleMapParams
+from groundstation.flight.range_tracks import SeenClear
 from groundstation.planning.geometry import BoxLike, Point
 from groundstation.planning.obstacle_model import Workspace
 from groundstation.planning.params import PlannerParams
@@ -28,10 +32,11 @@ from groundstation.planning.replanning import path_blocked_by_any
 from groundstation.scenario import Room, Scenario
 from groundstation.types import RangeReading
 
-PathReason = Literal["plan", "replan", "goal", "recover"]
+PathReason = Literal["plan", "replan", "goal", "recover", "traffic"]
 """Why a path was designed: "plan" (the first), "replan" (around a sensed obstacle), "goal"
-(an operator's new goal) or "recover" (from where a failsafe left the drone): the `reason` of
-the bus's path payload."""
+(an operator's new goal), "recover" (from where a failsafe left the drone) or "traffic"
+(around the predictions of moving obstacles and other vehicles): the `reason` of the bus's
+path payload."""
 
 PlanTimer = Callable[[], float]
 """A monotonic clock in seconds, read around each plan for its `plan_ms` (the runtime passes
@@ -137,6 +142,8 @@ class Navigator:
             Box(room.x_min_m, room.y_min_m, room.x_max_m - room.x_min_m,
                 room.y_max_m - room.y_min_m), self.known, map_params)
         self.sensed: tuple[Box, ...] = ()
+        # The predictions of moving obstacles the next plan avoids (the core sets them).
+        self.moving_boxes: tuple[Box, ...] = ()
         self.goal: Point = scenario.mission.goal
         self.paths: list[DesignedPath] = []
         self.last_plan: PlanResult | None = None
@@ -146,13 +153,19 @@ class Navigator:
     def path(self) -> DesignedPath | None:
         return self.paths[-1] if self.paths else None
 
-    def sense(self, pose: tuple[float, float, float], sweep: RangeReading) -> bool:
+    def sense(self, pose: tuple[float, float, float], sweep: RangeReading,
+              moving: Sequence[MovingObstacle] = ()) -> bool:
         """Add one range sweep seen from `pose` (x_m, y_m, yaw_rad); True when the sensed
-        obstacles changed."""
-        if not self.obstacle_map.add_scan(*pose, sweep.hits()):
+        obstacles changed. Hits on a `moving` obstacle's disc (a peer) stay out of the map."""
+        if not self.obstacle_map.add_scan(*pose, sweep.hits(), time_s=sweep.time_s,
+                                          moving=moving, seen=SeenClear.of(sweep)):
             return False
         self.sensed = tuple(self.obstacle_map.boxes())
         return True
+
+    def tracks(self, now_s: float) -> tuple[MovingObstacle, ...]:
+        """The range objects that move (the map's tracks), predicted from `now_s`."""
+        return self.obstacle_map.moving(now_s)
 
     def blocked(self, from_waypoint: int) -> bool:
         """Whether a sensed obstacle enters the corridor of the current path's remainder."""
@@ -171,8 +184,9 @@ class Navigator:
     def request(self, start: Point, time_s: float, reason: PathReason) -> PlanRequest:
         """What `design` needs for a path from `start` to the goal, as the map is now."""
         self._requests += 1
-        return PlanRequest(self._requests, self.scenario.room, (*self.known, *self.sensed),
-                           start, self.goal, self.planner, time_s, reason, self.last_plan)
+        return PlanRequest(self._requests, self.scenario.room,
+                           (*self.known, *self.sensed, *self.moving_boxes), start, self.goal,
+                           self.planner, time_s, reason, self.last_plan)
 
     def accept(self, answer: PlanAnswer) -> DesignedPath | None:
         """Keep a designed plan as the current path; None (and `last_plan` says why) when

@@ -10,17 +10,27 @@ spans the hits its cells received, not the whole cells: a face seen at x = 2.8 m
 (a box is at least `min_thickness_m` thick, centred on its hits). Hits on
 the walls or on obstacles already known (within `known_margin_m` of them, which absorbs the
 range quantisation and the pose error) are ignored: those are in the map already.
+
+Obstacles that move are not boxes: the other hits of each scan go to the range tracker
+(`flight.range_tracks`), and a track found moving is a `MovingObstacle` (`moving`). Its hits
+from then on stay out of the grid, and those it put there before it was found moving are
+taken back out (a cell keeps the hits other objects gave it), so a person walking across the
+room leaves no trail of boxes that would wall it off. Hits inside a peer vehicle's predicted
+disc (grown by `peer_margin_m` and two of its sigmas) are that vehicle: neither grid nor track.
 """
 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from groundstation.config import require
+from groundstation.flight.moving import MovingObstacle
+from groundstation.flight.range_tracks import RangeTracker, RangeTrackParams, SeenClear
 from groundstation.planning.geometry import BoxLike, box_distance, boxes_array
 
 
@@ -30,12 +40,15 @@ class ObstacleMapParams:
     min_hits: int = 3
     known_margin_m: float = 0.1  # hits this close to a wall or a known obstacle are it
     min_thickness_m: float = 0.02  # a box of hits on one face is at least this thick
+    peer_margin_m: float = 0.1  # hits this close to a peer's predicted disc are the peer
+    tracks: RangeTrackParams = field(default_factory=RangeTrackParams)
 
     def __post_init__(self) -> None:
         require(self.cell_m > 0, "cell_m", "must be positive")
         require(self.min_thickness_m > 0, "min_thickness_m", "must be positive")
         require(self.min_hits >= 1, "min_hits", "must be at least 1")
         require(self.known_margin_m >= 0, "known_margin_m", "must not be negative")
+        require(self.peer_margin_m >= 0, "peer_margin_m", "must not be negative")
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,14 +82,20 @@ class ObstacleMap:
         self._low = np.full((*self._shape, 2), np.inf)
         self._high = np.full((*self._shape, 2), -np.inf)
         self.ignored = 0  # hits on walls, known obstacles or non-finite
+        self.tracker = RangeTracker(self.params.tracks)
+        # The grid hits each track gave before it was found moving, per cell: taken back out.
+        self._given: dict[int, Counter[tuple[int, int]]] = {}
 
     def add_scan(self, x_m: float, y_m: float, yaw_rad: float,
-                 hits: Iterable[tuple[float, float]]) -> bool:
-        """Add (bearing_rad counter-clockwise from forward, distance_m) hits seen from a pose.
+                 hits: Iterable[tuple[float, float]], *, time_s: float,
+                 moving: Sequence[MovingObstacle] = (), seen: SeenClear | None = None,
+                 ) -> bool:
+        """Add (bearing_rad counter-clockwise from forward, distance_m) hits seen from a pose
+        at time_s (the flight core's clock); `moving` are the peers, predicted to time_s;
+        `seen` is the whole sweep (`SeenClear.of`), without which no track is found moving.
 
-        Returns True when the set of occupied cells grew (a re-plan may be needed).
+        Returns True when the set of occupied cells changed (a re-plan may be needed).
         """
-        grew = False
         placed = []  # the hits in the room frame
         for bearing_rad, distance_m in hits:
             if not all(math.isfinite(v) for v in (x_m, y_m, yaw_rad, bearing_rad, distance_m)):
@@ -84,19 +103,49 @@ class ObstacleMap:
                 continue
             placed.append((x_m + distance_m * math.cos(yaw_rad + bearing_rad),
                            y_m + distance_m * math.sin(yaw_rad + bearing_rad)))
-        for (hx, hy), known in zip(placed, self._known(placed), strict=True):
+        fresh = []
+        for point, known in zip(placed, self._known(placed), strict=True):
             if known:
                 self.ignored += 1
+            elif not _on_peer(point, moving, time_s, self.params.peer_margin_m):
+                fresh.append(point)
+        labels, turned = self.tracker.update(np.array(fresh).reshape(-1, 2), time_s,
+                                             (x_m, y_m, yaw_rad), seen)
+        changed = False
+        for (hx, hy), number in zip(fresh, labels, strict=True):
+            if self.tracker.tracks[number].moving:
                 continue
             i = int((hx - self.room.x_m) / self.params.cell_m)
             j = int((hy - self.room.y_m) / self.params.cell_m)
+            self._given.setdefault(number, Counter())[(i, j)] += 1
             self._hits[i, j] += 1
             self._low[i, j] = np.minimum(self._low[i, j], (hx, hy))
             self._high[i, j] = np.maximum(self._high[i, j], (hx, hy))
             if not self._occupied[i, j] and self._hits[i, j] >= self.params.min_hits:
                 self._occupied[i, j] = True
-                grew = True
-        return grew
+                changed = True
+        for number in turned:
+            changed |= self._take_back(self._given.pop(number, Counter()))
+        for number in set(self._given) - set(self.tracker.tracks):
+            del self._given[number]  # a static object's track gone stale: its hits stay
+        return changed
+
+    def moving(self, now_s: float) -> tuple[MovingObstacle, ...]:
+        """The range objects found moving and seen lately (`RangeTrackParams.stale_s`)."""
+        return self.tracker.moving(now_s)
+
+    def _take_back(self, given: Counter[tuple[int, int]]) -> bool:
+        """Remove a moving track's hits from their cells; True when a cell was freed. A cell
+        left with hits keeps the extent it had (the others' hits are not kept one by one)."""
+        freed = False
+        for (i, j), count in given.items():
+            self._hits[i, j] -= count
+            if self._hits[i, j] == 0:
+                self._low[i, j], self._high[i, j] = np.inf, -np.inf
+            if self._occupied[i, j] and self._hits[i, j] < self.params.min_hits:
+                self._occupied[i, j] = False
+                freed = True
+        return freed
 
     def boxes(self) -> list[Box]:
         """The occupied cells merged into rectangles spanning their hits."""
@@ -137,3 +186,15 @@ class ObstacleMap:
             return known
         near = box_distance(np.array(points).reshape(-1, 2), self._known_boxes).min(axis=1)
         return [k or bool(d <= margin) for k, d in zip(known, near.tolist(), strict=True)]
+
+
+def _on_peer(point: tuple[float, float], peers: Sequence[MovingObstacle], time_s: float,
+             margin_m: float) -> bool:
+    """Whether `point` is inside a peer's disc predicted to time_s, grown by `margin_m` and
+    two of the peer's sigmas."""
+    for peer in peers:
+        dt = time_s - peer.seen_s
+        centre = (peer.x_m + peer.vx_mps * dt, peer.y_m + peer.vy_mps * dt)
+        if math.dist(point, centre) <= peer.radius_m + 2 * peer.sigma_m + margin_m:
+            return True
+    return False

@@ -56,12 +56,13 @@ class SafetyParams:
     progress_min_m: float = 0.05  # ... and must be at least this
     geofence_margin_m: float = 0.1  # the fence: the room shrunk by this
     breach_land_after_s: float = 0.5  # outside the fence: HOVER, LAND after this
-    model_check: bool = False  # watch the velocity against eq. (1) (flight/health.py); off:
-    # a lossy uplink parts the plant from its model too (docs/control.md §11)
+    model_check: bool = True  # watch the velocity against eq. (1) (flight/health.py)
     model_horizon_s: float = 0.4  # each velocity sample predicted from the one this long before
     model_window_s: float = 1.5  # the prediction errors are judged over this
-    model_error_mps: float = 0.1  # mismatch: their RMS above this (noise, hover drift) ...
+    model_error_mps: float = 0.25  # mismatch: the unexplained RMS above this (noise, a lossy
+    # link's misses; docs/control.md §11) ...
     model_error_ratio: float = 0.5  # ... and above this times the RMS change predicted
+    model_persist_s: float = 0.5  # ... in every window for this long (a lossy link's bursts pass)
 
     def __post_init__(self) -> None:
         require(0 < self.fix_hold_after_s < self.fix_hover_after_s < self.fix_land_after_s,
@@ -74,7 +75,7 @@ class SafetyParams:
         require(self.progress_window_s > 0, "progress_window_s", "must be positive")
         require(self.geofence_margin_m >= 0, "geofence_margin_m", "must not be negative")
         require(self.breach_land_after_s >= 0, "breach_land_after_s", "must not be negative")
-        for key in ("model_horizon_s", "model_error_mps", "model_error_ratio"):
+        for key in ("model_horizon_s", "model_error_mps", "model_error_ratio", "model_persist_s"):
             require(getattr(self, key) > 0, key, "must be positive")
         require(self.model_window_s > self.model_horizon_s, "model_window_s",
                 "must be longer than model_horizon_s")

@@ -20,6 +20,7 @@ from typing import Literal
 from groundstation.control.follower import FollowerStatus
 from groundstation.flight.estimator import Estimate
 from groundstation.flight.events import FlightEvent
+from groundstation.flight.moving import MovingObstacle, PeerObservation
 from groundstation.flight.navigator import DesignedPath, PlanAnswer, PlanRequest
 from groundstation.flight.obstacle_map import Box
 from groundstation.flight.safety import Verdict
@@ -82,6 +83,8 @@ class TickInputs:
     frames_received: int = 0  # camera frames received so far (the pre-flight check)
     link_connected: bool = True
     plans: Sequence[PlanAnswer] = ()  # plans designed beside the tick (`TickOutput.plan`)
+    peers: Sequence[PeerObservation] = ()  # other vehicles' states heard on the bus
+    peer_rejections: Sequence[str] = ()  # ... and what was wrong with those refused
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,6 +113,7 @@ class TickSnapshot:
     goal: Point
     follower: FollowerStatus | None  # in FOLLOW and HOVER only
     obstacles: ObstacleUpdate | None  # only when the sensed obstacles changed this tick
+    moving: tuple[MovingObstacle, ...] = ()  # peers and range tracks, as predicted from now
 
     @property
     def t_s(self) -> float:

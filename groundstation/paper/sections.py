@@ -27,7 +27,7 @@ def regenerate(out: Path, *, quick: bool) -> tuple[Path, list[Claim]]:
     plant = PlantParams()
     sections: list[Section] = [
         plant_steps(out, plant),
-        emulator_response(out, Path(flight["log"]), plant),
+        emulator_response(out, plant),
         loop_section,
         fig6(out),
         fig7(out),

@@ -181,7 +181,7 @@ class Workspace:
         clear: npt.NDArray[np.bool_] = np.all(
             (a >= inner[:2]) & (a <= inner[2:]) & (b >= inner[:2]) & (b <= inner[2:]), axis=1
         )
-        if len(self.boxes) == 0:
+        if len(self.boxes) == 0 or len(a) == 0:  # no segments: nothing to reduce over
             return clear
         low, high = np.minimum(a, b), np.maximum(a, b)
         reach = inflate(self.boxes, reach_m)

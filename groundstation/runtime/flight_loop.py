@@ -17,6 +17,8 @@ one `asyncio.TaskGroup` owns every task:
   publishes it on the bus's `camera` key and into flight.mcap (inline: the tick, after its
   command and its timing);
 - the link requests the core asks for (take-off, land), each bounded by its timeout;
+- the other vehicles' states heard on the bus (`Bus.peers`), polled by each tick for the
+  core's peers (flight/peers.py);
 - the control tick itself, when its `TickSchedule` (tick_schedule.py) says: as soon as a
   new fix is ready, about one period after the last tick (`[runtime] tick = "camera"`), the
   plain grid t0 + k T when fixes stop, or always the grid (`"deadline"`); never `sleep(T)`,
@@ -67,8 +69,9 @@ from groundstation.flight.tick_io import (
 from groundstation.localization.fix import Fix
 from groundstation.localization.localizer import Localizer
 from groundstation.mailbox import Mailbox
+from groundstation.planning.moving_obstacles import MovingParams, predicted_track
 from groundstation.planning.params import PlannerParams
-from groundstation.ports import Bus, Clock, CommandInbox, DroneLink, VisionSink
+from groundstation.ports import Bus, Clock, CommandInbox, DroneLink, PeerInbox, VisionSink
 from groundstation.runtime.flight_log import FlightLogWriter
 from groundstation.runtime.params import RuntimeParams
 from groundstation.runtime.records import (
@@ -163,8 +166,12 @@ class FlightRuntime:
         on_tick: Callable[[TickView], None] | None = None,
         experiment: Experiment | None = None,
         camera: CameraFeed | None = None,
+        wall_limits: bool = True,
     ) -> None:
         self.scenario = scenario
+        # Link calls bounded on the wall clock too (a link that hangs); not in a lockstep
+        # fleet, whose virtual time may run slower than the wall's.
+        self._wall_limits = wall_limits
         self.link = link
         self.clock = clock
         self.params = params
@@ -199,6 +206,10 @@ class FlightRuntime:
         self._fixes: Mailbox[FixReport] = Mailbox("fixes", 4)
         self._history: deque[Telemetry] = deque(maxlen=TELEMETRY_HISTORY)
         self._inbox: CommandInbox | None = None
+        self._peers: PeerInbox | None = None  # the other vehicles' states, from the bus
+        # the bus's `moving` key: the predictions drawn as the core's defaults make them
+        self._moving_params = MovingParams()
+        self._moving_shown = False  # the last `moving` published had something in it
         self._action: asyncio.Task[None] | None = None
         self._results: list[ActionResult] = []
         self._plans: list[PlanAnswer] = []  # designed beside the tick, for the next one
@@ -214,7 +225,7 @@ class FlightRuntime:
         async with contextlib.AsyncExitStack() as stack:
             wall_s = self.params.connect_timeout_s + WALL_GRACE_S
             try:
-                async with asyncio.timeout(wall_s):
+                async with asyncio.timeout(self._wall(wall_s)):
                     await stack.enter_async_context(self.link)
             except LinkTimeoutError:
                 raise  # the link's own, which says what it heard
@@ -223,11 +234,12 @@ class FlightRuntime:
             core = FlightCore(self.scenario, self.params, self.control, self.plant,
                               self.planner, start_s=self.clock.now_s(),
                               plan_timer=time.perf_counter, plan_beside=not self._inline,
-                              experiment=self._experiment)
+                              experiment=self._experiment, vehicle=self.params.vehicle)
             self._start_s = core.start_s
             self._write(self._header_record(), force=True)
             if self.bus is not None:
                 self._inbox = self.bus.serve_commands(self.params.vehicle, core.goal_problem)
+                self._peers = self.bus.peers(self.params.vehicle, self.scenario.room)
             switch_s = sys.getswitchinterval()
             sys.setswitchinterval(min(switch_s, GIL_SWITCH_S))
             try:
@@ -269,10 +281,16 @@ class FlightRuntime:
         self.link.send_command(HOVER)
         land_s = self.params.mission.land_timeout_s
         try:
-            async with asyncio.timeout(land_s + WALL_GRACE_S):
+            async with asyncio.timeout(self._wall(land_s + WALL_GRACE_S)):
                 await self.link.land(timeout=land_s)
         except (GroundstationError, TimeoutError, OSError) as exc:
             log.error("emergency landing not confirmed: %s", exc)
+
+    def _wall(self, bound_s: float) -> float | None:
+        """`asyncio.timeout`'s delay for a link call: `bound_s`, or none without wall limits."""
+        if not self._wall_limits:
+            return None
+        return bound_s
 
     # ---- tasks ----------------------------------------------------------------------------
 
@@ -335,7 +353,7 @@ class FlightRuntime:
                  "emergency": self.link.emergency}
         call = calls[kind]
         try:
-            async with asyncio.timeout(timeout_s + WALL_GRACE_S):
+            async with asyncio.timeout(self._wall(timeout_s + WALL_GRACE_S)):
                 await call(timeout=timeout_s)
         except (GroundstationError, OSError) as exc:
             self._results.append(ActionResult(kind, False, str(exc)))
@@ -372,7 +390,8 @@ class FlightRuntime:
             if self.bus is not None:
                 self._publish("state", schema.state_payload(schema.state_report(
                     out.snapshot, vehicle=self.params.vehicle, unix_time_s=time.time(),
-                    link_connected=self.link.connected, figures=figures)))
+                    link_connected=self.link.connected, figures=figures,
+                    body_radius_m=self.control.follower.body_radius_m)))
             # Flushed with each tick (one write a tick, to the OS, no fsync): a kill -9
             # loses at most the tick under way, within R10's 100 ms.
             self._write({**tick_record(out), "timing": {
@@ -408,7 +427,10 @@ class FlightRuntime:
             commands.append(command)
         results, self._results = self._results, []
         plans, self._plans = self._plans, []
+        peers, rejections = self._peers.poll(now_s) if self._peers is not None else ((), ())
         return TickInputs(
+            peers=peers,
+            peer_rejections=rejections,
             plans=plans,
             now_s=now_s,
             telemetry=self._telemetry.drain(),
@@ -444,6 +466,12 @@ class FlightRuntime:
                 vehicle=self.params.vehicle, time_s=tick.t_s, revision=obstacles.revision,
                 inflation_m=self.planner.safety_margin_m, known=obstacles.known,
                 sensed=obstacles.sensed))
+        if tick.moving or self._moving_shown:  # and once empty when nothing is left
+            self._publish("moving", schema.moving_payload(
+                vehicle=self.params.vehicle, time_s=tick.t_s, now_s=tick.now_s,
+                tracked=[(o, predicted_track(o, tick.now_s, self._moving_params))
+                         for o in tick.moving]))
+            self._moving_shown = bool(tick.moving)
 
     def _pass_on(self, inputs: TickInputs) -> None:
         """What the link, not the core, acts on: the positions for a vehicle that estimates

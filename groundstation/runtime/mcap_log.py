@@ -8,7 +8,10 @@ same messages served live on Foxglove's WebSocket protocol (`fly --foxglove`).
 channels of `TOPICS` and keeps the record itself, verbatim, on `RECORDS_TOPIC` (what
 `groundstation replay flight.mcap` reads). Both go through one `foxglove.Context`, so the
 file and the live server carry the same messages. A message's log time is the header's
-`unix_time_s` plus the record's `t_s`: in lockstep that is the flight's virtual clock.
+`unix_time_s` plus the record's `t_s`: in lockstep that is the flight's virtual clock. The
+link's raw traffic is on channels of its own: a MAVLink link's frames from the .tlog after
+the flight (`add_tlog`), an AR.Drone link's AT commands, navdata and PaVE headers as they go
+out and come in (`record_link`, on `ARDRONE_TOPICS`), stamped with the wall clock.
 
 Writing never takes a flight down (R15, as the flight log): a record that cannot be written
 ends the MCAP side (`failure` says why), the flight log gets one `failsafe` event saying so,
@@ -25,6 +28,7 @@ import logging
 import math
 import time
 from collections.abc import Mapping
+from dataclasses import fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -42,6 +46,7 @@ from foxglove.websocket import WebSocketServer
 from groundstation.cli_args import ipv4_address, port_number
 from groundstation.errors import InputError
 from groundstation.flight.events import FlightEvent
+from groundstation.link.ardrone.pave import PaveHeader
 from groundstation.runtime import mcap_scene
 from groundstation.runtime.flight_log import (
     FLUSH_EVERY_S,
@@ -60,6 +65,19 @@ LINK_TOPIC = "/groundstation/mavlink"
 TOPICS = {"scene": "/scene", "pose": "/pose", "tf": "/tf", "truth": "/truth",
           "events": "/events", "camera": "/camera", "tiles": "/camera/tiles"}
 DEFAULT_LIVE = ("127.0.0.1", 8766)
+# The AR.Drone link's streams (`ArdroneUdpLink`'s `traffic`): topic, message encoding and
+# schema (name, encoding, data). AT datagrams are ASCII, navdata the drone's binary packets.
+ARDRONE_TOPICS: dict[str, tuple[str, str, foxglove.Schema]] = {
+    "at": ("/ardrone/at", "ardrone.at", foxglove.Schema(name="ardrone.at", encoding="",
+                                                          data=b"")),
+    "navdata": ("/ardrone/navdata", "ardrone.navdata",
+                foxglove.Schema(name="ardrone.navdata", encoding="", data=b"")),
+    "video": ("/ardrone/video", "json", foxglove.Schema(
+        name="ardrone.pave_header", encoding="jsonschema", data=json.dumps({
+            "type": "object",
+            "properties": {f.name: {"type": "integer"} for f in fields(PaveHeader)},
+        }).encode())),
+}
 
 
 class FlightMcap:
@@ -98,6 +116,7 @@ class FlightMcap:
                                          schema=foxglove.Schema(name=LOG_SCHEMA,
                                                                 encoding="jsonschema",
                                                                 data=b'{"type": "object"}'))
+        self._link: dict[str, foxglove.Channel] = {}
         self._start_ns = 0
         self._flushed_s = -math.inf
         self._margin_m = 0.0
@@ -110,12 +129,7 @@ class FlightMcap:
             return
         try:
             self._add(record, line)
-            # The SDK's writer only says it failed when flushed: every FLUSH_EVERY_S (one
-            # chunk each time), as the flight log.
-            now_s = time.monotonic()
-            if self._writer is not None and now_s - self._flushed_s >= FLUSH_EVERY_S:
-                self._flushed_s = now_s
-                self._writer.flush()
+            self._flush_when_due()
         except Exception as exc:  # whatever the SDK raises: the flight goes on
             self._fail(str(exc))
 
@@ -128,6 +142,23 @@ class FlightMcap:
         try:
             self._camera.log(mcap_scene.camera_image(shot.jpeg, t_ns), log_time=t_ns)
             self._tiles.log(mcap_scene.tile_outlines(shot.tiles, t_ns), log_time=t_ns)
+            self._flush_when_due()
+        except Exception as exc:  # whatever the SDK raises: the flight goes on
+            self._fail(str(exc))
+
+    def record_link(self, stream: str, data: bytes, time_ns: int) -> None:
+        """One datagram or header of the AR.Drone link's `stream` (`ARDRONE_TOPICS`), as it
+        went out or came in at `time_ns` (Unix); a failure ends the file, as `add`'s."""
+        if self._writer is None and self.server is None:
+            return
+        try:
+            channel = self._link.get(stream)
+            if channel is None:  # only an AR.Drone flight has these channels
+                topic, encoding, schema = ARDRONE_TOPICS[stream]
+                channel = self._link[stream] = foxglove.Channel(
+                    topic, message_encoding=encoding, schema=schema, context=self._context)
+            channel.log(data, log_time=time_ns)
+            self._flush_when_due()
         except Exception as exc:  # whatever the SDK raises: the flight goes on
             self._fail(str(exc))
 
@@ -162,6 +193,14 @@ class FlightMcap:
             except Exception as exc:
                 self._fail(str(exc))
             self._writer = None
+
+    def _flush_when_due(self) -> None:
+        # The SDK's writer only says it failed when flushed (until then it logs each message
+        # it drops): every FLUSH_EVERY_S (one chunk each time), as the flight log.
+        now_s = time.monotonic()
+        if self._writer is not None and now_s - self._flushed_s >= FLUSH_EVERY_S:
+            self._flushed_s = now_s
+            self._writer.flush()
 
     def _fail(self, why: str) -> None:
         self.failure = f"{self.path}: {why}"
@@ -206,6 +245,7 @@ class MirroredLogWriter(FlightLogWriter):
     def __init__(self, path: Path, mcap_path: Path, *,
                  live: tuple[str, int] | None = None) -> None:
         super().__init__(path)
+        self._mcap_told = False
         try:
             self.mcap = FlightMcap(mcap_path, live=live)
         except InputError:
@@ -215,9 +255,11 @@ class MirroredLogWriter(FlightLogWriter):
 
     def append(self, record: Mapping[str, Any], now_s: float, *, pin: bool = False) -> bytes:
         line = super().append(record, now_s, pin=pin)
-        told = self.mcap.failure is not None
         self.mcap.add(record, line)
-        if not told and self.mcap.failure is not None:  # one event for the lost MCAP (R15)
+        # One event for the lost MCAP (R15), whichever write failed: a record, a camera
+        # shot or the link's traffic.
+        if not self._mcap_told and self.mcap.failure is not None:
+            self._mcap_told = True
             event = FlightEvent(float(record.get("t_s") or 0.0), "failsafe",
                                 f"flight.mcap: writing failed ({self.mcap.failure}): the "
                                 "flight log goes on", {"failure": self.mcap.failure})

@@ -42,11 +42,13 @@ class RuntimeParams:
     connect_timeout_s: float = 10.0  # no drone heard this long after starting: an error
     link_loss_s: float = 3.5  # the drone silent this long: the link counts as lost
     localization: Literal["thread", "inline"] = "thread"  # where tiles are read in real time
-    # "deadline": a fixed grid; "camera": phase-locked to the fixes (fresher, but not yet the
-    # default: under bursty frame loss its uneven periods destabilise the PD, docs/runtime.md)
+    # "deadline": a fixed grid; "camera": phase-locked to the fixes, every interval in
+    # [T, T + grace] (fresher fixes; not the default yet, docs/runtime.md)
     tick: TickMode = "deadline"
-    tick_early_s: float = 0.015  # "camera": a fix this much before the nominal tick runs it
-    tick_grace_s: float = 0.02  # "camera": a tick waits this long past nominal for its fix
+    tick_early_s: float = 0.015  # "camera": a fix this much before the floor runs the tick
+    # "camera": a tick waits this long past a period for its fix; each interval is in
+    # [T, T + grace] while the PD assumes T (20 ms flew the bursty soak's seed 3 off its path)
+    tick_grace_s: float = 0.005
     telemetry_buffer: int = 16  # telemetry samples kept between ticks (drop-oldest, counted)
     range_buffer: int = 8  # range sweeps kept between ticks (drop-oldest, counted)
     mission: MissionParams = field(default_factory=MissionParams)

@@ -6,17 +6,20 @@ Every record is a JSON object with `kind` and `t_s` (seconds since the flight st
 runtime's clock); `FlightLogWriter` writes them one per line. The header carries a snapshot
 of the scenario (room, obstacles, mission, planner) and, from `groundstation fly`, the floor's
 tile pattern (`floor`), so `groundstation replay` redraws a flight, and plays it into the
-live page on its own tile grid, without the scenario or the config file.
+live page on its own tile grid, without the scenario or the config file. A tick's `moving`
+lists the peers and range tracks the planner avoided then (`flight.moving.MovingObstacle`,
+seen at `seen_t_s`), a truth record's `sim_t_s` is its emulator time (where the scenario's
+moving obstacles were then).
 
 | kind | written | fields |
 | --- | --- | --- |
 | `header` | first | `schema`, `vehicle`, `scenario`, `floor`, `tick_rate_hz`, `link`, `tlog`, ... |
-| `tick` | every control tick | inputs, estimate, plan revision, follower, command, `timing` |
+| `tick` | every control tick | inputs, estimate, plan revision, follower, command, `moving` |
 | `path` | when the designed path changes | `revision`, `reason`, `waypoints`, `goal`, `plan_ms` |
 | `obstacles` | when the sensed obstacles change | `revision`, `sensed` boxes |
 | `event` | phases, re-plans, failsafes, commands, link | `event` (kind), `message`, `details` |
 | `end` | when the loop stops | `outcome`, `reached`, counters |
-| `truth` | after the flight, emulator only | `t_s`, `x_m`, `y_m`, `z_m`, `yaw_rad` |
+| `truth` | after the flight, emulator only | `t_s`, `x_m`, `y_m`, `z_m`, `yaw_rad`, `sim_t_s` |
 | `truth_score` | after the flight, emulator only | `collisions`, `collided_with`, ... |
 | `summary` | last | the flight summary (`groundstation.runtime.summary`) |
 """
@@ -50,6 +53,7 @@ def scenario_snapshot(scenario: Scenario) -> dict[str, Any]:
                     "altitude_m": scenario.mission.altitude_m},
         "sensing": dataclasses.asdict(scenario.sensing),
         "obstacles": [dataclasses.asdict(o) for o in scenario.obstacles],
+        "moving_obstacles": [dataclasses.asdict(m) for m in scenario.moving_obstacles],
         "planner": dataclasses.asdict(scenario.planner),
     }
 
@@ -142,6 +146,9 @@ def tick_record(out: TickOutput) -> dict[str, Any]:
         "command": None if command is None else [command.forward, command.left, command.up,
                                                  command.yaw_ccw],
         "request": out.request,
+        "moving": [{"key": m.key, "x_m": m.x_m, "y_m": m.y_m, "vx_mps": m.vx_mps,
+                    "vy_mps": m.vy_mps, "radius_m": m.radius_m, "sigma_m": m.sigma_m,
+                    "seen_t_s": m.seen_s - start} for m in tick.moving],
     }
 
 
@@ -169,7 +176,8 @@ def truth_records(points: Iterable[TruePose], flight_time_s: Callable[[float], f
     """The emulator's true trajectory from the flight's start on, then its score;
     `flight_time_s` maps emulator time to seconds since the flight started."""
     records = [{"kind": "truth", "t_s": t, "x_m": p.x_m, "y_m": p.y_m, "z_m": p.z_m,
-                "yaw_rad": p.yaw_rad} for p in points if (t := flight_time_s(p.t_s)) >= 0.0]
+                "yaw_rad": p.yaw_rad, "sim_t_s": p.t_s}  # where the moving boxes were then
+               for p in points if (t := flight_time_s(p.t_s)) >= 0.0]
     records.append({"kind": "truth_score", "t_s": flight_time_s(score_time_s),
                     **{k: score[k] for k in TRUTH_SCORE_KEYS}})
     return records

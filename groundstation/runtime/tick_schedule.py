@@ -4,20 +4,23 @@
 
 - `"deadline"`: tick k is due at t0 + k T, whatever the camera does (a fix waits up to a
   period for the next tick).
-- `"camera"` (the default): the tick runs when a new localization result is ready (a
-  `FixReport` from the worker thread, or a frame in the mailbox when the tick localizes
-  inline), within a window around one period after the newest result: the tick is due at
-  nominal N = r + T, where r is when the newest result the last tick took was ready, and
-  runs at the first result ready in [N - early, N + grace], or at N + grace (its fallback)
-  when none is. A tick that took no result at all starts the plain grid again (the next is
-  due one period after it, with no grace) until results return, so a camera that stops
-  leaves a 15 Hz loop. The PD still assumes T: the window only shifts a tick by a few ms.
+- `"camera"`: the tick runs as a new localization result is ready (a `FixReport` from the
+  worker thread, or a frame in the mailbox when the tick localizes inline), but never less
+  than a period T after the tick before (the floor F), and never later than F + grace:
+  at F when a result no older than `early` is ready by then, else at the first result
+  ready in [F, F + grace], else at F + grace. A tick that took no result at all runs the
+  next at F itself (the plain grid, no grace) until results return, so a camera that
+  stops leaves a 15 Hz loop. Results out of phase move the tick later by up to `grace` a
+  tick until it lands just after them. The PD assumes T: every interval is in
+  [T, T + grace], never shorter (a tick re-anchored on an older result used to come
+  half a period after the last: under bursts of loss the PD, fed ~T/2 steps as if they
+  were T, flew into the walls), and a short grace keeps them near T under jitter.
 
-Either way a tick has a due time (a result's readiness, or its deadline when it came by the
-clock: N + grace, or the grid time) and a time it was meant for (N, or the grid time): its
-lateness is start - due, an overrun is a tick that ends more than one period after it was
-due, and the whole periods past the time it was meant for when it starts are skipped,
-never run in a burst.
+Either way a tick has a due time (a result's readiness, or the clock's: its deadline, F,
+or the grid time) and a time it was meant for (F, or the grid time): its lateness is
+start - due, an overrun is a tick that ends more than one period after it was due, and the
+whole periods past the time it was meant for when it starts are skipped, never run in a
+burst.
 """
 
 from __future__ import annotations
@@ -76,7 +79,7 @@ class DeadlineSchedule:
 
 
 class CameraSchedule:
-    """Ticks phase-locked to the localization results, the grid as the fallback."""
+    """Ticks phase-locked to the localization results, T apart at least, T + grace at most."""
 
     def __init__(self, clock: Clock, period_s: float, *, early_s: float,
                  grace_s: float) -> None:
@@ -84,7 +87,7 @@ class CameraSchedule:
         self._early_s, self._grace_s = early_s, grace_s
         self._ready_s: float | None = None  # the newest result not yet taken by a tick
         self._wake: asyncio.Future[None] | None = None  # what a waiting tick awaits
-        self._nominal_s: float | None = None  # the next tick's N (None: the first, at once)
+        self._floor_s: float | None = None  # one period after the last tick started
         self._locked = False  # the last tick took a result: the next may wait its grace
 
     def ready(self, now_s: float) -> None:
@@ -92,27 +95,28 @@ class CameraSchedule:
         self._woken()
 
     async def next_tick(self) -> TickSlot:
-        clock, period = self._clock, self._period_s
-        if self._nominal_s is None:
+        clock, period, floor = self._clock, self._period_s, self._floor_s
+        if floor is None:
             start = clock.now_s()
-            return self._took(start, TickSlot(start, 0, start + period), start)
-        earliest = self._nominal_s - self._early_s
-        deadline = self._nominal_s + (self._grace_s if self._locked else 0.0)
-        if not self._fresh(earliest):  # (no wake-up at `earliest`: lockstep would advance)
-            await self._result_or(deadline, earliest)
-        start = clock.now_s()
-        ready_s = self._ready_s
-        fresh = ready_s is not None and ready_s >= earliest
-        due = ready_s if fresh and ready_s is not None and ready_s <= deadline else deadline
-        behind = max(0, math.floor((start - self._nominal_s) / period))
-        return self._took(start, TickSlot(due, behind, due + period), deadline + behind * period)
+            return self._took(start, TickSlot(start, 0, start + period))
+        deadline = floor + (self._grace_s if self._locked else 0.0)
+        if clock.now_s() < floor:
+            await clock.sleep_until(floor)
+        if not self._fresh(floor - self._early_s):
+            await self._result_or(deadline, floor - self._early_s)
+        start, ready_s = clock.now_s(), self._ready_s
+        due = deadline
+        if ready_s is not None and floor - self._early_s <= ready_s <= deadline:
+            due = max(ready_s, floor)
+        behind = max(0, math.floor((start - floor) / period))
+        return self._took(start, TickSlot(due, behind, due + period))
 
     def _fresh(self, earliest_s: float) -> bool:
         return self._ready_s is not None and self._ready_s >= earliest_s
 
     async def _result_or(self, deadline_s: float, earliest_s: float) -> None:
         """Until a result newer than `earliest_s` is ready, or the clock reaches the deadline:
-        one future, woken by either (a result before `earliest_s` wakes it for nothing)."""
+        one future, woken by either."""
         loop = asyncio.get_running_loop()
         sleeper = asyncio.ensure_future(self._clock.sleep_until(deadline_s))
         sleeper.add_done_callback(lambda _: self._woken())
@@ -128,16 +132,10 @@ class CameraSchedule:
         if self._wake is not None and not self._wake.done():
             self._wake.set_result(None)
 
-    def _took(self, start_s: float, slot: TickSlot, grid_s: float) -> TickSlot:
-        """The next tick's nominal time, from the result this one takes (or the grid)."""
-        ready_s, self._ready_s = self._ready_s, None
-        period = self._period_s
-        self._locked = ready_s is not None
-        if ready_s is None:
-            self._nominal_s = grid_s + period
-        else:  # one period after the result, but never within half a period of this tick
-            periods = max(1, math.ceil((start_s + period / 2 - ready_s) / period))
-            self._nominal_s = ready_s + periods * period
+    def _took(self, start_s: float, slot: TickSlot) -> TickSlot:
+        """The result this tick takes (if any) sets whether the next may wait its grace."""
+        self._locked, self._ready_s = self._ready_s is not None, None
+        self._floor_s = start_s + self._period_s
         return slot
 
 

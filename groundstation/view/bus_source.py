@@ -1,9 +1,10 @@
 """The live page's source during a flight: the zenoh bus (`groundstation view`, `fly --view`).
 
 It opens its own zenoh client session (as every operator tool does: docs/zenoh-schema.md),
-subscribes to every vehicle's `state`, `path`, `obstacles`, `events` and `camera` and to the
-emulator's `sim/<vehicle>/truth`, and passes each payload on to the server. The page's commands are
-built and signed with the operator key as `groundstation cmd` does, and sent as queries.
+subscribes to every vehicle's `state`, `path`, `obstacles`, `moving`, `events` and `camera` and
+to the emulator's `sim/<vehicle>/truth`, and passes each payload on to the server. The page's
+commands are built and signed with the operator key as `groundstation cmd` does, and sent as
+queries.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from groundstation.errors import InputError
 if TYPE_CHECKING:
     from groundstation.view.server import ViewServer
 
-TOPICS = ("state", "path", "obstacles", "events", "camera")
+TOPICS = ("state", "path", "obstacles", "moving", "events", "camera")
 TRUTH_KEYS = "sim/*/truth"
 
 

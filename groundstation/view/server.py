@@ -1,12 +1,13 @@
 """The live map's server: one static page and a WebSocket, on 127.0.0.1, fed by a source.
 
 The source passes the payloads of the zenoh bus's keys to `ViewServer.forward`: the bus itself
-(`bus_source.BusSource`: every vehicle's `state`, `path`, `obstacles`, `events`, `camera` and
-the emulator's `sim/<vehicle>/truth`), or a flight log played back (`playback.Playback`, for
-`groundstation replay --view`). Each payload goes to every open page as `{"key", "payload"}`.
+(`bus_source.BusSource`: every vehicle's `state`, `path`, `obstacles`, `moving`, `events`,
+`camera` and the emulator's `sim/<vehicle>/truth`), or a flight log played back
+(`playback.Playback`, for `groundstation replay --view`). Each payload goes to every open
+page as `{"key", "payload"}`.
 A page that connects late first gets the room (from the scenario: the bus does not carry it),
-the paths, maps and events so far, and the latest state, truth and camera frame of each
-vehicle.
+the paths, maps and events so far, and the latest state, truth, camera frame and moving
+objects of each vehicle.
 
 The page sends operator commands (`goal`, `land`, `abort`) as `{"command", "vehicle", "x_m",
 "y_m", "id"}`; the server checks them and hands them to the source (the bus's signs them with
@@ -133,7 +134,7 @@ class ViewServer:
             self.malformed += 1
             return
         message = _message(key, payload)
-        if key.endswith(("/state", "/truth", "/camera")):
+        if key.endswith(("/state", "/truth", "/camera", "/moving")):
             self._latest[key] = message
         else:
             self._history.append(message)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import stat
+import threading
 import time
 from pathlib import Path
 
@@ -61,3 +63,20 @@ def test_signed_commands_pass_once_and_nothing_else_does(tmp_path: Path) -> None
                          (stale, "stale"), (far_future, "stale"),
                          ({**ABORT, "auth": "x"}, "must be an object")]:
         assert reason in (verifier.problem(KEY_EXPR, body, now) or "")
+
+
+def test_programs_starting_at_once_share_one_whole_key(tmp_path: Path) -> None:
+    """Two ground stations of one room started together: each reads the key the first one
+    wrote, never a half-written file (a temporary file linked in place)."""
+    for round_number in range(20):
+        path = tmp_path / str(round_number) / "operator.key"
+        start = threading.Barrier(8)
+
+        def load(path: Path = path, start: threading.Barrier = start) -> bytes:
+            start.wait()
+            return credential.load_or_create_key(path)
+
+        with concurrent.futures.ThreadPoolExecutor(8) as pool:
+            keys = list(pool.map(lambda _: load(), range(8)))
+        assert len(set(keys)) == 1 and len(keys[0]) == credential.KEY_BYTES
+        assert sorted(p.name for p in path.parent.iterdir()) == ["operator.key"]

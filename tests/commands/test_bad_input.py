@@ -138,6 +138,8 @@ def _cases() -> Iterator[Case]:
                 yield from (Case(program, name, v) for v in ("127.0.0.1:0", "999.1.1.1:14550"))
             if name == "--link":
                 yield Case(program, name, "")
+            if (program, name) == ("fly", "--vehicle"):  # not among the [[vehicles]]
+                yield Case(program, name, "zulu")
             if name == "--foxglove":
                 yield from (Case(program, name, v)
                             for v in ("foo", "127.0.0.1:99999", "999.1.1.1:8766",

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import pytest
 
 from groundstation.cli import main
@@ -32,6 +33,8 @@ def test_experiment_then_identify_recovers_the_default_plant(
     code, out = _experiment(tmp_path, "--axes", "x,y")
     printed = capsys.readouterr().out
     assert code == 0 and "outcome: experiment_done, collisions: 0" in printed
+    figure = cv2.imread(str(out / "excitation.png"))  # the commands and outputs drawn
+    assert figure is not None and figure.std() > 10
     assert main(["identify", str(out / "excitation.jsonl"), "--json"]) == 0
     fits = json.loads(capsys.readouterr().out)
     true = PlantParams().x

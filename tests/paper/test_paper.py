@@ -1,7 +1,8 @@
 """`groundstation paper --quick`: every figure written, every claim's outcome as documented.
 
-One run (about 20 s: a lockstep flight and the planner in six rooms) shared by the checks;
-the margins are compared with a separate `groundstation tune --json`, in-process.
+One run (about a minute: a real-time flight through the MAVLink link, a lockstep flight and
+the planner in six rooms) shared by the checks; the margins are compared with a separate
+`groundstation tune --json`, in-process.
 """
 
 from __future__ import annotations
@@ -11,10 +12,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from pymavlink import mavutil
 
 from groundstation import cli
 from groundstation.paper.claims import Claim
+from groundstation.paper.emulator_response import FLIGHT_FOLDER
 from groundstation.paper.report import markdown
+from groundstation.runtime.flight_log import read_flight_log
 
 # The one claim of the paper ours does not bear out, and why (docs/paper.md): with start,
 # obstacle and goal exactly collinear, MPFM alone stalls as PFM does; the global layer leads
@@ -54,6 +58,24 @@ def test_each_claim_comes_out_as_documented(results: tuple[Path, dict[str, Any]]
     assert claims["fig10_first_plan_collides"]["measure"].startswith("2 unknown")
     assert claims["fig10_replans"]["measure"].startswith("2 re-plan(s)")
     assert {k for k, c in claims.items() if not c["holds"]} == NOT_BORNE_OUT
+
+
+@pytest.mark.realtime
+def test_the_emulator_was_stepped_through_the_real_link(results: tuple[Path, dict[str, Any]]
+                                                        ) -> None:
+    out, found = results
+    claim = next(c for c in found["claims"] if c["key"] == "eq1_emulator")
+    assert claim["holds"], claim["measure"]
+    flight = out / FLIGHT_FOLDER
+    header = next(iter(read_flight_log(flight / "flight.jsonl")))
+    assert (header["link"], header["mode"]) == ("sim://", "realtime")
+    # The steps went out as MAVLink sticks over UDP: the .tlog holds the frames sent.
+    tlog = mavutil.mavlink_connection(str(flight / "flight.tlog"))
+    sticks = 0
+    while tlog.recv_match(type="MANUAL_CONTROL") is not None:
+        sticks += 1
+    tlog.close()
+    assert sticks > 100
 
 
 @pytest.mark.realtime

@@ -1,10 +1,12 @@
 """flight.mcap: the flight log's records as Foxglove's well-known messages, read back with
 the `mcap` reader (channels, schemas, counts, time order), a .tlog's MAVLink frames on their
-own channel, and a write that fails ending the MCAP side only (R15)."""
+own channel, an AR.Drone link's raw traffic on channels of its own, and a write that fails
+ending the MCAP side only (R15)."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import socket
 import struct
 from collections import defaultdict
@@ -18,12 +20,14 @@ from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mavlink2
 
 from groundstation.errors import InputError
+from groundstation.link.ardrone.pave import PaveHeader
 from groundstation.localization.fix import Fix
 from groundstation.localization.settings import LocalizationConfig
 from groundstation.planning.params import PlannerParams
 from groundstation.runtime.camera_feed import CameraFeed
 from groundstation.runtime.flight_log import read_flight_log
 from groundstation.runtime.mcap_log import (
+    ARDRONE_TOPICS,
     LINK_TOPIC,
     RECORDS_TOPIC,
     TOPICS,
@@ -171,6 +175,43 @@ def test_a_failed_mcap_write_is_one_event_and_the_flight_log_goes_on(tmp_path: P
     logged = list(read_flight_log(tmp_path / "flight.jsonl"))
     told = [r for r in logged if r["kind"] == "event" and "flight.mcap" in r["message"]]
     assert len(told) == 1 and told[0]["event"] == "failsafe"
+    assert len(logged) == len(records) + 1 and writer.failure is None
+
+
+def test_an_ardrone_link_s_traffic_gets_channels_of_its_own(tmp_path: Path) -> None:
+    header = PaveHeader(payload_size=900, frame_number=7, timestamp_ms=1234, encoded_width=320,
+                        encoded_height=240, display_width=320, display_height=240)
+    sent = [("navdata", struct.pack("<II", 0x55667788, 0x800) + bytes(8), 2),
+            ("at", b"AT*REF=1,290717696\rAT*PCMD=2,0,0,0,0,0\r", 1),
+            ("video", json.dumps(dataclasses.asdict(header)).encode(), 3),
+            ("at", b"AT*REF=3,290717696\r", 4)]
+    mcap = FlightMcap(tmp_path / "flight.mcap")
+    for stream, data, n in sent:
+        mcap.record_link(stream, data, int((UNIX_START_S + n) * 1e9))
+    mcap.close()
+    assert mcap.failure is None
+    with (tmp_path / "flight.mcap").open("rb") as stream:
+        got = [(channel.topic, channel.message_encoding, schema.name if schema else None,
+                message.data, message.log_time)
+               for schema, channel, message in make_reader(stream).iter_messages()]
+    assert got == [(ARDRONE_TOPICS[s][0], ARDRONE_TOPICS[s][1], ARDRONE_TOPICS[s][2].name, data,
+                    int((UNIX_START_S + n) * 1e9))
+                   for s, data, n in sorted(sent, key=lambda m: m[2])]
+    assert json.loads(got[2][3])["frame_number"] == 7
+
+
+def test_a_traffic_write_that_fails_is_told_at_the_next_record(tmp_path: Path) -> None:
+    writer = MirroredLogWriter(tmp_path / "flight.jsonl", Path("/dev/full"))
+    writer.mcap.record_link("at", b"AT*REF=1,290717696\r", int(UNIX_START_S * 1e9))
+    assert writer.mcap.failure is not None  # the disk is full: the file ends, quietly
+    writer.mcap.record_link("at", b"AT*REF=2,290717696\r", int(UNIX_START_S * 1e9))
+    records = flight_records()
+    for n, record in enumerate(records):
+        writer.append(record, now_s=n * 0.2)
+    writer.close()
+    logged = list(read_flight_log(tmp_path / "flight.jsonl"))
+    told = [r for r in logged if r["kind"] == "event" and "flight.mcap" in r["message"]]
+    assert len(told) == 1 and told[0]["event"] == "failsafe" and told[0]["t_s"] == 0.0
     assert len(logged) == len(records) + 1 and writer.failure is None
 
 

@@ -7,17 +7,16 @@ from __future__ import annotations
 import asyncio
 import json
 import threading
-from collections.abc import Mapping
+import time
 from pathlib import Path
-from types import TracebackType
-from typing import Self
 
 import pytest
 import zenoh
 
-from groundstation.bus.zenoh_bus import BusCounters, CommandQueue, ZenohBus
+from groundstation.bus.zenoh_bus import CommandQueue, ZenohBus
 from groundstation.ports import GoalCheck, JsonObject
 from groundstation.runtime.flight_loop import TickView
+from groundstation.runtime.memory_bus import MemoryBus as InProcessBus
 from groundstation.types import OperatorAbort, OperatorGoal
 from sim_bridge.inprocess_link import LockstepEmulator
 from tests.bus.zenoh_fixtures import Collector, bus_params, other_session, signed
@@ -25,27 +24,22 @@ from tests.runtime.lockstep import fly_lockstep
 from tests.support.ports import free_tcp_port
 
 
-class MemoryBus:
-    """The `Bus` port in memory: keeps what is published, serves one command queue."""
+class MemoryBus(InProcessBus):
+    """The in-process `Bus` (runtime/memory_bus.py), keeping what is published and serving
+    one command queue that the test asks as the zenoh bus's queryables would."""
 
     def __init__(self) -> None:
+        super().__init__(time.monotonic)
         self.published: list[tuple[str, JsonObject]] = []
         self.queue: CommandQueue | None = None
         self.check: GoalCheck | None = None
-        self._counters = BusCounters()
-
-    async def __aenter__(self) -> Self:
-        return self
-
-    async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                        tb: TracebackType | None) -> None:
-        return None
 
     def publish(self, key: str, payload: JsonObject) -> None:
         self.published.append((key, payload))
+        super().publish(key, payload)
 
     def serve_commands(self, vehicle: str, check_goal: GoalCheck | None = None) -> CommandQueue:
-        self.queue, self.check = CommandQueue(16, self._counters), check_goal
+        self.queue, self.check = super().serve_commands(vehicle, check_goal), check_goal
         return self.queue
 
     def ask(self, command: OperatorGoal | OperatorAbort) -> str | None:
@@ -54,10 +48,6 @@ class MemoryBus:
         if isinstance(command, OperatorGoal) and (reason := self.check(command)) is not None:
             return reason
         return self.queue.offer(command)
-
-    @property
-    def counters(self) -> Mapping[str, int]:
-        return self._counters.as_dict()
 
     def on(self, topic: str) -> list[JsonObject]:
         return [p for k, p in self.published if k == f"groundstation/drone1/{topic}"]

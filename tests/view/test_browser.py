@@ -23,16 +23,10 @@ import numpy as np
 import pytest
 
 from tests.support.ports import free_tcp_port
+from tests.view.conftest import NEEDS_CHROMIUM
 
-CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
-pytestmark = [
-    pytest.mark.realtime,
-    pytest.mark.skipif(not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()),
-                       reason="needs Debian's chromium and chromium-driver (.ci/run installs "
-                              "them)"),
-]
-webdriver = pytest.importorskip("selenium.webdriver")
-from selenium.webdriver.chrome.service import Service  # noqa: E402
+pytestmark = [pytest.mark.realtime, NEEDS_CHROMIUM]
+pytest.importorskip("selenium.webdriver")
 from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 
@@ -60,21 +54,6 @@ const p = map.createSVGPoint(); p.x = arguments[0]; p.y = arguments[1];
 const at = p.matrixTransform(world.getScreenCTM()), box = map.getBoundingClientRect();
 return [at.x - box.left - box.width / 2, at.y - box.top - box.height / 2];
 """
-
-
-@pytest.fixture
-def browser(tmp_path: Path) -> Iterator[Any]:
-    options = webdriver.ChromeOptions()
-    options.binary_location = str(CHROMIUM)
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run",
-                 f"--user-data-dir={tmp_path / 'chromium'}", "--window-size=1280,860"):
-        options.add_argument(flag)
-    driver = webdriver.Chrome(options=options, service=Service(str(CHROMEDRIVER)))
-    try:
-        yield driver
-    finally:
-        driver.quit()
 
 
 @pytest.fixture

@@ -21,6 +21,11 @@ module owns the sockets and the timing:
   bootstrap (it restarted, or declared the link lost) is configured again. Demo packets
   become `Telemetry`; the emulator's range-sweep option becomes `RangeReading`s.
 - Video: `ardrone.video.PaveVideoReader` on the TCP port, reconnecting when it drops.
+- Raw traffic: given `traffic` (`fly` hands flight.mcap's `FlightMcap.record_link`), every
+  AT datagram sent (`"at"`), every navdata datagram from the drone (`"navdata"`, before it
+  is decoded, rejected ones too) and every PaVE frame's header (`"video"`, as JSON: the
+  H.264 bytes are not recorded) go to it with the wall-clock time they went out or came in,
+  in nanoseconds. The recorder must not raise or block: it is called inline.
 - take-off: FTRIM (on the ground), then the REF take-off level until navdata reports
   flying; land clears it until landed; emergency sets REF's emergency bit until navdata shows
   the emergency state (`reset_emergency` the same, back).
@@ -31,6 +36,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import time
 from collections.abc import AsyncIterator, Mapping
 from dataclasses import dataclass, fields
 from typing import Any, Self
@@ -65,7 +71,7 @@ from groundstation.link.ardrone.session import (
     takeoff_start,
     telemetry_from_navdata,
 )
-from groundstation.link.ardrone.video import PaveVideoReader
+from groundstation.link.ardrone.video import PaveVideoReader, TrafficRecorder
 from groundstation.link.counters import LinkCounters, overwritten_counters
 from groundstation.link.datagram import local_host_for, open_udp, resolve_ipv4
 from groundstation.link.stamp_clock import StampClock
@@ -115,7 +121,8 @@ class ArdroneLinkCounters(LinkCounters):
 class ArdroneUdpLink(MailboxStreams):
     """`DroneLink` to an AR.Drone 2.0. Use `async with ArdroneUdpLink.from_uri(uri) as link:`."""
 
-    def __init__(self, host: str, params: ArdroneParams | None = None) -> None:
+    def __init__(self, host: str, params: ArdroneParams | None = None, *,
+                 traffic: TrafficRecorder | None = None) -> None:
         super().__init__()
         self.host = host
         self.params = params or ArdroneParams()
@@ -133,7 +140,8 @@ class ArdroneUdpLink(MailboxStreams):
         self._video = PaveVideoReader(
             host, p.video_tcp_port, self._frames.put, self._stamps,
             connect_timeout_s=p.video_connect_timeout_s, read_timeout_s=p.video_read_timeout_s,
-            reconnect_delay_s=p.video_reconnect_delay_s)
+            reconnect_delay_s=p.video_reconnect_delay_s, traffic=traffic)
+        self._traffic = traffic
         self._motion = MotionHold(p.command_timeout_s)
         self._fly = False  # REF take-off level
         self._emergency_bit = False  # REF emergency bit (the drone toggles on its rising edge)
@@ -150,9 +158,10 @@ class ArdroneUdpLink(MailboxStreams):
         self._tasks = LinkTasks("ardrone")
 
     @classmethod
-    def from_uri(cls, uri: str, params: ArdroneParams | None = None) -> ArdroneUdpLink:
+    def from_uri(cls, uri: str, params: ArdroneParams | None = None, *,
+                 traffic: TrafficRecorder | None = None) -> ArdroneUdpLink:
         host, merged = parse_uri(uri, params)
-        return cls(host, merged)
+        return cls(host, merged, traffic=traffic)
 
     def describe(self) -> str:
         p = self.params
@@ -323,6 +332,8 @@ class ArdroneUdpLink(MailboxStreams):
             return
         for datagram in self._writer.pack(commands):
             self._at.sendto(datagram)
+            if self._traffic is not None:
+                self._traffic("at", datagram, time.time_ns())
 
     # ---- background work ----------------------------------------------------------------
 
@@ -370,6 +381,8 @@ class ArdroneUdpLink(MailboxStreams):
         if (addr[0], addr[1]) != (self._drone_ip, self.params.navdata_udp_port):
             self._counters.rx_other_source += 1
             return
+        if self._traffic is not None:
+            self._traffic("navdata", data, time.time_ns())
         navdata = self._decoder.decode(data)
         if navdata is None:
             return

@@ -14,6 +14,9 @@ stamp cannot be mapped (no navdata time yet, a stamp from the future or older th
 `max_timestamp_age_s`, the few frames around a wrap of the drone's clock) gets its receive
 time instead and is counted in `img_no_timestamp`.
 
+Given `traffic` (the adapter's raw-traffic recorder), each PaVE frame's header goes to it as
+JSON (stream `"video"`) with the time it was split out of the stream, before decoding.
+
 When the connection cannot be made, drops, or stalls for `read_timeout_s`, the reader counts
 it, throws away the partial frame and the decoder's state, waits `reconnect_delay_s` and
 connects again; it stops only when cancelled.
@@ -23,10 +26,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +44,10 @@ from groundstation.types import CameraFrame
 log = logging.getLogger(__name__)
 
 READ_CHUNK_BYTES = 1 << 16
+
+# The link's raw-traffic recorder (`ardrone.adapter`'s module note): the stream ("at",
+# "navdata", "video"), the bytes, and when they went out or came in (Unix time, ns).
+TrafficRecorder = Callable[[str, bytes, int], None]
 
 
 @dataclass(slots=True)
@@ -67,6 +75,7 @@ class PaveVideoReader:
         connect_timeout_s: float,
         read_timeout_s: float,
         reconnect_delay_s: float,
+        traffic: TrafficRecorder | None = None,
     ) -> None:
         self.host, self.port = host, port
         self._on_frame = on_frame
@@ -74,6 +83,7 @@ class PaveVideoReader:
         self._connect_timeout_s = connect_timeout_s
         self._read_timeout_s = read_timeout_s
         self._reconnect_delay_s = reconnect_delay_s
+        self._traffic = traffic
         self.counters = VideoCounters()
         self.splitter = PaveSplitter()
         self.decoder = H264Decoder()
@@ -124,6 +134,9 @@ class PaveVideoReader:
                 return
             for frame in self.splitter.feed(chunk):
                 receive_time_s = loop.time()
+                if self._traffic is not None:
+                    self._traffic("video", json.dumps(asdict(frame.header)).encode(),
+                                  time.time_ns())
                 # Awaited before the next frame: the decoder's state stays in one order.
                 images = await asyncio.to_thread(self.decoder.decode, frame)
                 if images:

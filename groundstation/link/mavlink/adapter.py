@@ -19,7 +19,10 @@ does, with the defaults of `MavlinkParams` (`mavlink.params`, which also parses 
   `confirmation` field counting re-sends; MAV_RESULT_IN_PROGRESS waits up to
   `command_in_progress_s` for the final answer; a refusal is `CommandDeniedError` naming
   the MAV_RESULT (and the vehicle's last STATUSTEXT);
-- SET_MESSAGE_INTERVAL for the telemetry it reads, MAV_CMD_REQUEST_MESSAGE for the camera's
+- SET_MESSAGE_INTERVAL for the telemetry it reads, and interval -1 (stop) for each message
+  the codec does not read that the autopilot sends, once heard (ArduPilot's and PX4's
+  default streams: GLOBAL_POSITION_INT, DISTANCE_SENSOR, ... a fifth of the datagrams, each
+  a wake-up, a CRC and a .tlog write for nothing), MAV_CMD_REQUEST_MESSAGE for the camera's
   VIDEO_STREAM_INFORMATION, whose URI feeds the MJPEG reader; OPTICAL_FLOW, read only
   without a fresh LOCAL_POSITION_NED, is slowed to the status rate while those come and
   asked for at the telemetry rate again once they stop (`POSITION_FRESH_S`);
@@ -105,6 +108,7 @@ FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in fl
 STATUSTEXT_RECENT_S = 5.0  # a STATUSTEXT this recent explains a refusal
 MAX_REPORTED_ADDRESSES = 64  # impostor addresses logged by name; later ones only counted
 POSITION_FRESH_S = 1.0  # LOCAL_POSITION_NED older than this: velocities from OPTICAL_FLOW
+STOP_STREAM_US = -1.0  # SET_MESSAGE_INTERVAL's interval that stops a message
 
 Params7 = tuple[float, float, float, float, float, float, float]
 
@@ -162,6 +166,7 @@ class MavlinkUdpLink(MailboxStreams):
                                              position_fresh_s=POSITION_FRESH_S)
         self._rates_set = False  # the message rates of `_configure_vehicle` are asked for
         self._flow_standby = False  # OPTICAL_FLOW slowed: LOCAL_POSITION_NED comes
+        self._stopped: set[int] = set()  # unread messages of the vehicle, asked to stop
         self._position_heard_s = -math.inf
         self._counters = MavlinkLinkCounters()
         self._clock: Clock = clock or EventLoopClock()
@@ -619,6 +624,7 @@ class MavlinkUdpLink(MailboxStreams):
             (mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, p.obstacle_rate_hz),
         )
         self._rates_set = self._flow_standby = False
+        self._stopped.clear()  # (a vehicle that rebooted streams its defaults again)
         for msg_id, rate_hz in rates:
             await self._set_rate(msg_id, rate_hz)
         self._rates_set = True
@@ -640,11 +646,14 @@ class MavlinkUdpLink(MailboxStreams):
                         "no frames until one appears (or give video_uri= in the link URI)")
 
     async def _set_rate(self, msg_id: int, rate_hz: float) -> None:
+        await self._set_interval(msg_id, 1e6 / rate_hz)
+
+    async def _set_interval(self, msg_id: int, interval_us: float) -> None:
         p = self.params
         budget_s = p.command_attempts * p.command_ack_timeout_s + p.command_in_progress_s
         try:
             await self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                                    (msg_id, 1e6 / rate_hz, 0, 0, 0, 0, 0), timeout=budget_s)
+                                    (msg_id, interval_us, 0, 0, 0, 0, 0), timeout=budget_s)
         except CommandDeniedError as exc:  # a vehicle without that message says so
             self._counters.rate_requests_failed += 1
             log.info("message rate for id %d not set: %s", msg_id, exc)
@@ -662,6 +671,17 @@ class MavlinkUdpLink(MailboxStreams):
         self._tasks.spawn(self._set_rate(mavlink.MAVLINK_MSG_ID_OPTICAL_FLOW,
                                          p.status_rate_hz if standby else p.telemetry_rate_hz),
                           "flow rate")
+
+    def _stop_unread(self, sysid: int, compid: int, msg_id: int) -> None:
+        """A message of the vehicle's autopilot that nothing here reads: asked to stop once
+        the rates asked for are set (one command at a time before), and once (a vehicle
+        that refuses goes on sending it, dropped by the codec unparsed)."""
+        vehicle = self._vehicle
+        if (self._rates_set and vehicle is not None and (sysid, compid) == (vehicle.sysid,
+                                                                            vehicle.compid)
+                and msg_id not in self._stopped):
+            self._stopped.add(msg_id)
+            self._tasks.spawn(self._set_interval(msg_id, STOP_STREAM_US), "stop a stream")
 
     async def _run_camera(self) -> None:
         await self._camera_known.wait()
@@ -739,7 +759,8 @@ class MavlinkUdpLink(MailboxStreams):
         tlog = self._tlog
         log_frame = None if tlog is None else (lambda raw: tlog.write(raw, time.time()))
         now_s = self._clock.now_s()
-        for frame in self._codec.decode_datagram(data, log_frame):
+        on_unread = self._stop_unread if addr == self._peer else None
+        for frame in self._codec.decode_datagram(data, log_frame, on_unread):
             self._route(frame, addr, now_s)
 
     def _route(self, frame: RxFrame, addr: Any, now_s: float) -> None:

@@ -6,7 +6,8 @@ lands in exactly one named counter. Both sides of the link decode with it (the g
 and the emulator's vehicle, `sim_bridge.mavlink.firmware`), each with its settings:
 
 - `whitelist`: the messages the side reads (`WHITELIST` for the ground station); every other
-  valid one is counted `rx_not_whitelisted`;
+  valid one is counted `rx_not_whitelisted`, never decoded, and named to `decode_datagram`'s
+  `on_unread` (the ground station asks the vehicle to stop sending it);
 - `accept_signed`: without a key, a signed frame is read unverified (as pymavlink does
   without a key) or, by default, rejected as `rx_bad_sig`;
 - `signing_key` (32 bytes, from `mavlink.signing`): with it, every frame packed is signed
@@ -278,18 +279,21 @@ class MavlinkCodec:
         self._whitelist = whitelist
         self._accept_signed = accept_signed
         self._on_valid: Callable[[bytes], None] | None = None
+        self._on_unread: Callable[[int, int, int], None] | None = None
         self.counters = CodecCounters(accounting)
 
     # ---- receive ------------------------------------------------------------------------
 
     def decode_datagram(self, data: bytes, on_valid: Callable[[bytes], None] | None = None,
+                        on_unread: Callable[[int, int, int], None] | None = None,
                         ) -> list[RxFrame]:
         """Every accepted frame of one datagram, in order; never raises for bad bytes.
 
         `on_valid` sees every frame whose CRC checks, accepted or not (for the .tlog, and the
-        vehicle's peers).
+        vehicle's peers); `on_unread` the (system, component, message id) of each one that
+        passed its signature check but is not whitelisted.
         """
-        self._on_valid = on_valid
+        self._on_valid, self._on_unread = on_valid, on_unread
         c = self.counters
         c.rx_datagrams += 1
         frames: list[RxFrame] = []
@@ -362,6 +366,9 @@ class MavlinkCodec:
         elif signed and not self._accept_signed:  # no key is configured: it cannot be verified
             return "rx_bad_sig", end
         if cls.msgname not in self._whitelist:
+            if self._on_unread is not None:
+                ids = raw[5:7] if magic == MAGIC_V2 else raw[3:5]  # system, component
+                self._on_unread(ids[0], ids[1], msgid)
             return "rx_not_whitelisted", end
         try:
             message = self._reader.decode(bytearray(raw))

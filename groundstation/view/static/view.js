@@ -8,7 +8,8 @@ const COLOURS = ["#1565c0", "#2e7d32", "#ef6c00", "#6a1b9a", "#00838f", "#ad1457
 const TRAIL_STEP_M = 0.01;     // a trail point per centimetre moved, not per message
 const TRAIL_POINTS = 20000;
 const EVENTS_SHOWN = 200;
-const DRONE_RADIUS_M = 0.15;
+const DRONE_RADIUS_M = 0.15;  // until the state says its `body_radius_m`
+const TRACK_COLOUR = "#c62828";  // a moving range object (a peer is drawn in its own colour)
 const HEADING_M = 0.3;
 const RECONNECT_MS = 2000;
 
@@ -74,7 +75,7 @@ function vehicle(name) {
   option.value = option.textContent = name;
   document.getElementById("vehicle").appendChild(option);
   v = {name, colour, drone, truth, trail, goal, card, points: [], paths: new Map(),
-    obstacles: null, state: null, truthSample: null};
+    obstacles: null, moving: null, state: null, truthSample: null};
   vehicles.set(name, v);
   return v;
 }
@@ -95,6 +96,7 @@ function onState(v, s) {
       v.trail.dataset.points = v.points.length;
     }
   }
+  if (finite(s.body_radius_m)) v.drone.firstChild.setAttribute("r", s.body_radius_m);
   const goal = (s.path || {}).goal;
   if (goal) drawGoal(v, goal);
   v.drone.dataset.phase = s.phase;
@@ -152,6 +154,32 @@ function onObstacles(v, msg) {
   countAll();
 }
 
+function onMoving(v, msg) {
+  // What vehicle v's flight core tracks that moves: each other vehicle (in that vehicle's
+  // colour) and each moving range object, where it was seen and its predicted track.
+  v.moving = msg;
+  const group = layer("moving");
+  for (const node of [...group.children]) if (node.dataset.by === v.name) node.remove();
+  for (const o of msg.objects) {
+    if (!finite(o.x_m) || !finite(o.y_m)) continue;
+    const peer = o.kind === "peer" ? vehicles.get(o.key.slice("peer:".length)) : null;
+    const colour = peer ? peer.colour : TRACK_COLOUR;
+    const g = el("g", {class: "moving " + o.kind, "data-by": v.name, "data-key": o.key,
+      "data-x": o.x_m, "data-y": o.y_m, "data-age": o.age_s}, group);
+    el("circle", {class: "moving-now", cx: o.x_m, cy: o.y_m, r: o.radius_m, fill: colour,
+      stroke: colour}, g);
+    const ahead = (o.prediction || []).filter((q) => finite(q.x_m) && finite(q.y_m));
+    if (!ahead.length) continue;
+    el("polyline", {class: "prediction", stroke: colour, "data-points": ahead.length,
+      points: [[o.x_m, o.y_m], ...ahead.map((q) => [q.x_m, q.y_m])].map((q) => q.join(","))
+        .join(" ")}, g);
+    const end = ahead[ahead.length - 1];
+    el("circle", {class: "prediction-end", cx: end.x_m, cy: end.y_m, r: end.radius_m,
+      stroke: colour, "data-ahead": end.ahead_s}, g);
+  }
+  countAll();
+}
+
 function onTruth(v, t) {
   v.truthSample = t;
   if (!finite(t.x_m) || !finite(t.y_m)) return;
@@ -205,7 +233,7 @@ function countAll() {
     abandoned += Math.max(0, v.paths.size - 1);
   }
   Object.assign(map.dataset, {sensedCount: sensed, pathRevisions: revisions,
-    abandonedPaths: abandoned});
+    abandonedPaths: abandoned, movingCount: layer("moving").children.length});
 }
 
 function showCard(v) {
@@ -225,6 +253,7 @@ function showCard(v) {
     ["latency p99", fmt(tick.latency_ms_p99, 1, " ms")],
     ["battery", fmt(s.battery_pct, 0, " %")],
   ];
+  if (v.moving) rows.push(["tracks", v.moving.objects.map((o) => o.key).join(", ") || "none"]);
   if (truthError !== null) rows.push(["from truth", fmt(truthError, 1, " cm")]);
   const title = document.createElement("strong");
   title.textContent = v.name;
@@ -261,7 +290,7 @@ function onReply(reply) {
 
 function reset() {
   for (const id of ["inflation", "known", "sensed", "abandoned", "paths", "trails", "goals",
-    "truths", "drones"]) clear(layer(id));
+    "moving", "truths", "drones"]) clear(layer(id));
   vehicles.clear();
   document.getElementById("vehicles").replaceChildren();
   document.getElementById("vehicle").replaceChildren();
@@ -278,6 +307,7 @@ function receive(event) {
   else if (topic === "state") onState(v, payload);
   else if (topic === "path") onPath(v, payload);
   else if (topic === "obstacles") onObstacles(v, payload);
+  else if (topic === "moving") onMoving(v, payload);
   else if (topic === "events") onEvent(payload);
   else if (topic === "camera") onCamera(v, payload);
 }

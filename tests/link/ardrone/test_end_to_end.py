@@ -4,7 +4,8 @@ Two processes, as a lab runs them: the emulator on free ports (printed), the gro
 flying the default scenario (configs/fig14_room.toml, an unknown obstacle on the route) to the
 goal in real time. Checked on the emulator's truth: the goal reached, no collision, and the
 true path error RMS (the emulator's truth, received on zenoh, against the path in force in
-the ground station's flight log) under 0.08 m; the ground station's state flows on zenoh.
+the ground station's flight log) under 0.08 m; the ground station's state flows on zenoh;
+flight.mcap has the link's raw traffic (AT, navdata, PaVE headers) as the link counted it.
 """
 
 from __future__ import annotations
@@ -15,12 +16,15 @@ import subprocess
 import sys
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import pytest
+from mcap.reader import make_reader
 
 from groundstation.runtime.flight_log import read_flight_log
+from groundstation.runtime.mcap_log import ARDRONE_TOPICS
 from groundstation.runtime.summary import true_path_errors
 from sim_bridge.truth_publisher import open_session
 from tests.sim_bridge.ardrone_emulator import FIG14
@@ -111,3 +115,11 @@ def test_groundstation_flies_the_default_scenario_over_the_ardrone_protocol(
     rms_m = (sum(e * e for e in errors) / len(errors)) ** 0.5
     assert rms_m < 0.08, f"true path error RMS {rms_m:.3f} m"
     assert len(state.samples) > 50  # the ground station's state flowed on zenoh
+
+    with (out / "flight.mcap").open("rb") as stream:
+        counts = Counter(channel.topic for _, channel, _ in make_reader(stream).iter_messages())
+    counted = next(r["link_counters"] for r in reversed(records) if r["kind"] == "end")
+    at, navdata, video = (counts[ARDRONE_TOPICS[s][0]] for s in ("at", "navdata", "video"))
+    assert counted["at_datagrams"] <= at <= counted["at_datagrams"] + 10, (at, counted)
+    assert counted["navdata_accepted"] <= navdata <= counted["navdata_accepted"] + 10
+    assert abs(video - counted["pave_frames"]) <= 5 and video > 100

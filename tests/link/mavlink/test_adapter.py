@@ -175,6 +175,24 @@ async def test_message_rates_are_requested_and_flow_slowed_while_positions_come(
     assert mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE in asked
 
 
+async def test_a_stream_nothing_reads_is_stopped_once_heard() -> None:
+    port = free_udp_port()
+    async with MavlinkPeer(gcs_addr=("127.0.0.1", port)) as peer, listen_link(port):
+        def stopped() -> list[int]:
+            return [int(m.param1) for m in peer.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
+                    if m.param2 == -1]
+
+        unread = mavlink.MAVLink_global_position_int_message(0, 0, 0, 0, 1200, 0, 0, 0, 0)
+        async with asyncio.timeout(2.0):  # heard before the rates are set: left until then
+            while not stopped():
+                peer.send(unread)
+                await asyncio.sleep(0.02)
+        for _ in range(5):  # the vehicle's next ones cross the request: not asked twice
+            peer.send(unread)
+            await asyncio.sleep(0.02)
+        assert stopped() == [mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT]  # ATTITUDE streams on
+
+
 async def test_the_advertised_camera_stream_is_used() -> None:
     port = free_udp_port()
     async with MavlinkPeer(gcs_addr=("127.0.0.1", port)) as peer:

@@ -1,0 +1,59 @@
+"""A box walking across the planned path (configs/walking_box.toml), flown in lockstep through
+the real runtime and the in-process emulator: the range sensor's hits become a moving track,
+the drone goes round it or lets it pass, reaches the goal without a collision on the
+emulator's truth, and the static map keeps no trail of boxes behind it. The flight figure
+draws the box's true walk and the track."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from groundstation.plots.flight import moving_layers, save_flight_png
+from groundstation.runtime.summary import summarize
+from tests.runtime.lockstep import fly_lockstep
+from tests.support.paths import CONFIGS
+
+SCENARIO = CONFIGS / "walking_box.toml"
+# start_s for each speed: the box crosses the straight path (y = 1.75 m, 1.4 m from its first
+# point) about 7.7 s into the emulator's time, as the drone comes up to it.
+START_S = {0.3: 3.0, 0.6: 5.33}
+
+
+def _at_speed(tmp_path: Path, speed_mps: float) -> Path:
+    text = SCENARIO.read_text()
+    assert "speed_mps = 0.3\nstart_s = 3.0\n" in text
+    path = tmp_path / "walking_box.toml"
+    path.write_text(text.replace("speed_mps = 0.3\nstart_s = 3.0\n",
+                                 f"speed_mps = {speed_mps}\nstart_s = {START_S[speed_mps]}\n"))
+    return path
+
+
+@pytest.mark.parametrize("speed_mps", [0.3, 0.6])
+async def test_a_box_walking_across_the_path_is_avoided(tmp_path: Path,
+                                                        speed_mps: float) -> None:
+    flown = await fly_lockstep(tmp_path, _at_speed(tmp_path, speed_mps))
+    summary = summarize(flown.records, log="", plot=None)
+    assert (summary["outcome"], summary["collisions"]) == ("reached", 0)
+    score = flown.emulator.sim.score()
+    assert score["reached_goal"] and score["collisions"] == 0
+    # The box was tracked as moving, with about its speed, and the planner avoided it.
+    tracked = [m for t in flown.ticks() for m in t["moving"] if m["key"].startswith("track:")]
+    assert tracked, "the walking box was never a moving obstacle"
+    # Each estimate once (the ticks repeat one until the next sweep updates it). Fully in
+    # view the track has the box's speed; while part of the box is out of range the hits'
+    # centroid moves slower (down to half the speed at the range's end).
+    estimates = {m["seen_t_s"]: math.hypot(m["vx_mps"], m["vy_mps"]) for m in tracked}
+    assert abs(max(estimates.values()) - speed_mps) < 0.06
+    assert all(0.5 * speed_mps < v < 1.3 * speed_mps for v in estimates.values())
+    # No trail: the static map holds nothing (the room has no other obstacle).
+    assert flown.mission.navigator.sensed == ()
+    # The figure draws the true walk and the track.
+    layers = moving_layers(flown.records[0], flown.records)
+    (walk,) = layers.walks
+    assert len(walk[1]) > 100 and any(k.startswith("track:") for k in layers.tracks)
+    png = tmp_path / "walking_box.png"
+    save_flight_png(png, flown.records)
+    assert png.stat().st_size > 10_000
