@@ -329,7 +329,8 @@ class FlightCore:
                 self.counters.ranges_ignored += 1
                 continue
             self.counters.ranges_used += 1
-            if self.navigator.sense(pose, sweep, peers):
+            turn = self.estimator.turn_rate_at(sweep.time_s)
+            if self.navigator.sense(pose, sweep, peers, turn):
                 self._obstacles_changed = True
 
     def _on_action(self, result: ActionResult, now: float) -> None:

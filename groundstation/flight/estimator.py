@@ -166,6 +166,18 @@ class PoseEstimator:
         x, y, yaw = self._dead_reckoning_at(time_s)
         return x + self._offset[0], y + self._offset[1], wrap_angle_rad(yaw + self._offset[2])
 
+    def turn_rate_at(self, time_s: float, span_s: float = 0.1) -> float:
+        """How fast the heading turned (rad/s, counter-clockwise) over the `span_s` of the
+        kept history up to `time_s`; 0 without two samples there."""
+        if not self._times or not math.isfinite(time_s):
+            return 0.0
+        end_s = min(time_s, self._times[-1])
+        start_s = max(end_s - span_s, self._times[0])
+        if end_s <= start_s:
+            return 0.0
+        turned = self._dead_reckoning_at(end_s)[2] - self._dead_reckoning_at(start_s)[2]
+        return wrap_angle_rad(turned) / (end_s - start_s)
+
     def _append(self, time_s: float, sample: tuple[float, float, float]) -> None:
         self._times.append(time_s)
         self._dr.append(sample)

@@ -154,11 +154,13 @@ class Navigator:
         return self.paths[-1] if self.paths else None
 
     def sense(self, pose: tuple[float, float, float], sweep: RangeReading,
-              moving: Sequence[MovingObstacle] = ()) -> bool:
-        """Add one range sweep seen from `pose` (x_m, y_m, yaw_rad); True when the sensed
-        obstacles changed. Hits on a `moving` obstacle's disc (a peer) stay out of the map."""
+              moving: Sequence[MovingObstacle] = (), turn_radps: float = 0.0) -> bool:
+        """Add one range sweep seen from `pose` (x_m, y_m, yaw_rad) while turning at
+        `turn_radps`; True when the sensed obstacles changed. Hits on a `moving` obstacle's
+        disc (a peer) stay out of the map."""
         if not self.obstacle_map.add_scan(*pose, sweep.hits(), time_s=sweep.time_s,
-                                          moving=moving, seen=SeenClear.of(sweep)):
+                                          moving=moving, seen=SeenClear.of(sweep),
+                                          turn_radps=turn_radps):
             return False
         self.sensed = tuple(self.obstacle_map.boxes())
         return True

@@ -89,10 +89,12 @@ class ObstacleMap:
     def add_scan(self, x_m: float, y_m: float, yaw_rad: float,
                  hits: Iterable[tuple[float, float]], *, time_s: float,
                  moving: Sequence[MovingObstacle] = (), seen: SeenClear | None = None,
-                 ) -> bool:
+                 turn_radps: float = 0.0) -> bool:
         """Add (bearing_rad counter-clockwise from forward, distance_m) hits seen from a pose
         at time_s (the flight core's clock); `moving` are the peers, predicted to time_s;
-        `seen` is the whole sweep (`SeenClear.of`), without which no track is found moving.
+        `seen` is the whole sweep (`SeenClear.of`), without which no track is found moving;
+        `turn_radps`, how fast the drone turned then (a sweep turning faster than the
+        tracks' `steady_turn_radps` is placed too loosely to tell what moves).
 
         Returns True when the set of occupied cells changed (a re-plan may be needed).
         """
@@ -109,8 +111,9 @@ class ObstacleMap:
                 self.ignored += 1
             elif not _on_peer(point, moving, time_s, self.params.peer_margin_m):
                 fresh.append(point)
+        steady = abs(turn_radps) <= self.params.tracks.steady_turn_radps
         labels, turned = self.tracker.update(np.array(fresh).reshape(-1, 2), time_s,
-                                             (x_m, y_m, yaw_rad), seen)
+                                             (x_m, y_m, yaw_rad), seen if steady else None)
         changed = False
         for (hx, hy), number in zip(fresh, labels, strict=True):
             if self.tracker.tracks[number].moving:

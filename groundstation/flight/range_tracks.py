@@ -18,8 +18,12 @@ range slides along it as the drone flies past, at the drone's speed; what a stat
 cannot do is leave or come. Only a cluster's inner hits on a face met at least `steep_deg`
 from its surface count as places: a sector reports its nearest ray at its centre's bearing,
 so a hit on a face met at a grazing angle is placed in front of the face, and a cluster's end
-may be a corner that another sweep's rays pass beside; both would be seen through. Once
-moving, a track stays so until it goes stale: not updated for `stale_s`, it is dropped.
+may be a corner that another sweep's rays pass beside; both would be seen through. Only
+sweeps taken while the drone turns slower than `steady_turn_radps` judge (`update`'s view):
+a sweep is placed with the estimated heading of its instant, and while the drone turns at
+3 rad/s a few milliseconds of error put a static face's hits where the next sweep sees
+through them. Once moving, a track stays so until it goes stale: not updated for
+`stale_s`, it is dropped.
 """
 
 from __future__ import annotations
@@ -53,12 +57,13 @@ class RangeTrackParams:
     steep_deg: float = 30.0  # only hits on a face met at least this steeply are places
     stale_s: float = 2.0  # a track not seen for this long is dropped
     min_radius_m: float = 0.1  # a moving obstacle's disc is at least this large
+    steady_turn_radps: float = 0.5  # sweeps taken turning faster than this do not judge
 
     def __post_init__(self) -> None:
         for key in ("cluster_gap_m", "gate_m", "hit_sigma_m", "accel_sigma_mps2",
                     "initial_speed_sigma_mps", "moving_speed_mps", "moving_sigmas",
                     "moving_travel_m", "stale_s", "min_radius_m", "through_m", "recall_s",
-                    "range_edge_m", "steep_deg"):
+                    "range_edge_m", "steep_deg", "steady_turn_radps"):
             require(getattr(self, key) > 0, key, "must be positive")
         require(self.min_updates >= 1, "min_updates", "must be at least 1")
         require(self.min_seen_through >= 1, "min_seen_through", "must be at least 1")
@@ -198,8 +203,9 @@ class RangeTracker:
     def update(self, points: np.ndarray, time_s: float, pose: tuple[float, float, float],
                view: SeenClear | None) -> tuple[list[int], list[int]]:
         """Take one scan's hits (N, 2) seen at time_s from `pose` (x_m, y_m, yaw_rad), with
-        what its sweep saw (`view`; without it, no track is found moving): the track number
-        of each hit, and the tracks found moving by this scan. Stale tracks go first."""
+        what its sweep saw (`view`; without it, the scan's hits are followed but neither see
+        through nor are places to be seen through): the track number of each hit, and the
+        tracks found moving by this scan. Stale tracks go first."""
         p = self.params
         for number in [n for n, t in self.tracks.items() if time_s - t.updated_s > p.stale_s]:
             del self.tracks[number]
@@ -235,9 +241,10 @@ class RangeTracker:
             else:
                 state, cov = predictions[tracks.index(track)]
                 self._correct(track, state, cov, centroids[ci], spread, time_s)
-            track.seen_through += self._seen_before(places)
-            if len(places):
-                track.hit.append((time_s, places))
+            if view is not None:
+                track.seen_through += self._seen_before(places)
+                if len(places):
+                    track.hit.append((time_s, places))
             if not track.moving and self._moves(track):
                 track.moving = True
                 turned.append(track.number)

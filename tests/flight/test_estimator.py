@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from groundstation.flight.estimator import EstimatorParams, PoseEstimator
+from groundstation.types import wrap_angle_rad
 
 TELEMETRY_DT_S = 1 / 60
 FIX_EVERY = 4  # a fix every 4th telemetry sample (15 Hz)
@@ -106,6 +107,16 @@ def test_pose_at_a_past_time_comes_from_the_history() -> None:
     assert now is not None and estimator.pose_at(0.5) == pytest.approx(
         (now.x_m, now.y_m, now.yaw_rad))
     assert estimator.pose_at(math.nan) is None
+
+
+def test_the_turn_rate_comes_from_the_heading_history() -> None:
+    estimator = PoseEstimator()
+    assert estimator.turn_rate_at(1.0) == 0.0  # nothing kept yet
+    for k in range(31):  # turning at 2 rad/s through +-pi, 30 samples a second
+        estimator.on_telemetry(k / 30, 0.0, 0.0, wrap_angle_rad(3.0 + 2.0 * k / 30))
+    assert estimator.turn_rate_at(0.5) == pytest.approx(2.0)
+    assert estimator.turn_rate_at(5.0) == pytest.approx(2.0)  # the newest part of the history
+    assert estimator.turn_rate_at(math.nan) == 0.0
 
 
 def test_a_velocity_that_stopped_arriving_is_not_flown_on_for_ever() -> None:

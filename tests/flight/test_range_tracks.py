@@ -39,7 +39,7 @@ def sensor(world: World) -> RangeSensor:
 
 
 def hover(x_m: float, y_m: float, yaw_rad: float) -> PoseAt:
-    return lambda _t: Pose(x_m, y_m, 1.2, yaw_rad)
+    return lambda _t: Pose(x_m, y_m, 1.2, yaw_rad=yaw_rad)
 
 
 def sweep(world: World, pose_at: PoseAt, duration_s: float,
@@ -120,7 +120,8 @@ def test_a_static_box_approached_while_turning_is_no_track() -> None:
     world = World(ROOM, (WorldBox(1.6, 1.5, 2.1, 2.0),), (False,))
 
     def approach(t: float) -> Pose:  # 0.3 m/s towards it, the heading swinging by 20 deg
-        return Pose(0.4 + 0.3 * t, 1.75 + 0.05 * math.sin(t), 1.2, 0.35 * math.sin(1.5 * t))
+        return Pose(0.4 + 0.3 * t, 1.75 + 0.05 * math.sin(t), 1.2,
+                    yaw_rad=0.35 * math.sin(1.5 * t))
 
     omap, said = sweep(world, approach, 3.0)
     assert all(not found for _, found, _ in said)
@@ -129,6 +130,56 @@ def test_a_static_box_approached_while_turning_is_no_track() -> None:
     assert any(b.y_m < 1.6 and b.y_m + b.depth_m > 1.9 for b in boxes)
     for b in boxes:
         assert b.x_m >= 1.5 and b.x_m + b.width_m <= 1.7 and 1.45 <= b.y_m <= 2.05
+
+
+# A real-time flight's estimates (t_s, x_m, y_m, yaw_rad) beside fig14_room's unknown box,
+# re-planning around it: the heading swings at up to 3 rad/s.
+SWINGING = np.array([
+    (7.27, 0.857, 0.832, 0.651), (7.54, 0.917, 0.891, 0.688), (7.81, 0.944, 0.961, 0.913),
+    (7.94, 0.95, 1.007, 0.961), (8.07, 0.961, 1.012, 0.85), (8.2, 0.988, 0.996, 0.501),
+    (8.34, 1.03, 0.943, 0.134), (8.47, 1.046, 0.904, -0.074), (8.6, 1.067, 0.896, -0.083),
+    (8.74, 1.092, 0.908, 0.005), (8.87, 1.097, 0.929, 0.158), (9.0, 1.07, 0.965, 0.52),
+    (9.14, 1.029, 0.997, 0.902), (9.27, 1.006, 1.012, 1.275), (9.41, 0.995, 1.026, 1.535),
+    (9.6, 1.033, 1.043, 1.518), (10.0, 1.08, 1.047, 1.475)])
+
+
+def swinging_at(t_s: float) -> tuple[float, float, float]:
+    return (float(np.interp(t_s, SWINGING[:, 0], SWINGING[:, 1])),
+            float(np.interp(t_s, SWINGING[:, 0], SWINGING[:, 2])),
+            float(np.interp(t_s, SWINGING[:, 0], SWINGING[:, 3])))
+
+
+def swing_past_a_static_box(lead_s: float, *, tell_turns: bool) -> tuple[ObstacleMap, int]:
+    """Scan the box from the swinging flight, each sweep placed with the pose `lead_s` ahead
+    of when it was taken; the map, and after how many scans it said something moved."""
+    world = World(ROOM, (WorldBox(1.6, 1.35, 2.1, 1.85),), (False,))
+    scanner = sensor(world)
+    omap = ObstacleMap(Box(0.0, 0.0, 3.5, 3.5), known=[])
+    said_moving = 0
+    for k in range(27):
+        t = SWINGING[0, 0] + k / SCAN_HZ
+        x, y, yaw = swinging_at(t)
+        reading = as_reading(scanner.scan(Pose(x, y, 1.2, yaw_rad=yaw), t), t)
+        turn = (swinging_at(t + 0.05)[2] - swinging_at(t - 0.05)[2]) / 0.1
+        omap.add_scan(*swinging_at(t + lead_s), reading.hits(), time_s=t,
+                      seen=SeenClear.of(reading), turn_radps=turn if tell_turns else 0.0)
+        said_moving += bool(omap.moving(t))
+    return omap, said_moving
+
+
+@pytest.mark.parametrize("lead_s", [0.0, 0.035])
+def test_sweeps_taken_while_turning_fast_do_not_tell_what_moves(lead_s: float) -> None:
+    """A sweep placed with a heading a few milliseconds off, while the drone turns at
+    3 rad/s, puts a static face where the next sweep sees through it; such sweeps still map
+    the box but judge no motion."""
+    omap, said_moving = swing_past_a_static_box(lead_s, tell_turns=True)
+    assert said_moving == 0
+    assert not any(track.moving for track in omap.tracker.tracks.values())
+    boxes = omap.boxes()  # by its faces (a heading 0.1 rad off places a hit 0.1 m off)
+    assert boxes and all(b.x_m >= 1.4 and b.x_m + b.width_m <= 2.3 and b.y_m >= 1.15
+                         and b.y_m + b.depth_m <= 2.05 for b in boxes)
+    if lead_s > 0:  # the trap is real: judged on every sweep, the box is found moving
+        assert swing_past_a_static_box(lead_s, tell_turns=False)[1] > 0
 
 
 def test_a_box_that_stops_stays_a_track_until_it_is_stale() -> None:

@@ -404,8 +404,8 @@ class ArdroneUdpLink(MailboxStreams):
             self._send_at([Comwdg()])
             self._counters.comwdg_sent += 1
         self._configure(navdata, now)
-        self._read_options(navdata, data, now)
-        sample = telemetry_from_navdata(navdata, now)
+        measured_s = self._read_options(navdata, data, now)
+        sample = telemetry_from_navdata(navdata, measured_s)
         if sample is not None:
             self._telemetry.put(sample)
             self._counters.telemetry_samples += 1
@@ -438,7 +438,12 @@ class ArdroneUdpLink(MailboxStreams):
                      self.params.video_channel, self._limits.describe())
             self._ready.set()
 
-    def _read_options(self, navdata: Navdata, packet: bytes, now_s: float) -> None:
+    def _read_options(self, navdata: Navdata, packet: bytes, now_s: float) -> float:
+        """Take the packet's time and range options; when the drone measured what the
+        packet carries, on our clock (its arrival, `now_s`, without a time option). A loaded
+        ground station reads packets late and in bursts: a sweep placed with the pose of
+        when it was read, while the drone turns, lands a static face where it was not."""
+        measured_s = now_s
         if TAG_TIME in navdata.option_tags:
             data = option_data(packet, TAG_TIME)
             drone_s = None if data is None else decode_time_option(data)
@@ -446,14 +451,17 @@ class ArdroneUdpLink(MailboxStreams):
                 self._counters.time_option_rejected += 1
             else:
                 self._stamps.observe(drone_s, now_s)
+                local_s = self._stamps.to_local(drone_s, now_s, time.time())
+                measured_s = now_s if local_s is None else local_s
         if TAG_RANGE_SWEEP in navdata.option_tags:
             data = option_data(packet, TAG_RANGE_SWEEP)
-            sweep = None if data is None else decode_range_option(data, time_s=now_s)
+            sweep = None if data is None else decode_range_option(data, time_s=measured_s)
             if sweep is None:
                 self._counters.range_option_rejected += 1
             else:
                 self._counters.range_sweeps += 1
                 self._ranges.put(sweep)
+        return measured_s
 
     # ---- sockets ------------------------------------------------------------------------
 

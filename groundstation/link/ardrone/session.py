@@ -110,13 +110,13 @@ def takeoff_settled(navdata: Navdata) -> bool:
     return flight_state(navdata) is FlightState.FLYING or takeoff_refusal(navdata.state) is not None
 
 
-def telemetry_from_navdata(navdata: Navdata, now_s: float) -> Telemetry | None:
-    """A demo packet as a `Telemetry` sample received at `now_s`; None without demo data."""
+def telemetry_from_navdata(navdata: Navdata, time_s: float) -> Telemetry | None:
+    """A demo packet as a `Telemetry` sample measured at `time_s`; None without demo data."""
     d = navdata.demo
     if d is None:
         return None
     return Telemetry(
-        time_s=now_s, roll_rad=d.roll_rad, pitch_rad=d.pitch_rad, yaw_rad=d.yaw_rad,
+        time_s=time_s, roll_rad=d.roll_rad, pitch_rad=d.pitch_rad, yaw_rad=d.yaw_rad,
         altitude_m=d.altitude_m, vx_body_mps=d.vx_body_mps, vy_body_mps=d.vy_body_mps,
         vz_mps=d.vz_mps, battery_pct=float(d.battery_pct), armed=motors_on(navdata),
         flight_state=flight_state(navdata))

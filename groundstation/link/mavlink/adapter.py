@@ -795,7 +795,11 @@ class MavlinkUdpLink(MailboxStreams):
             self._statustext.append((time.monotonic(), str(message.text)))
             log.info("vehicle: %s", message.text)
         elif kind == "OBSTACLE_DISTANCE":
-            sweep = range_reading(message, time_s=now_s, yaw_ned_rad=self._assembler.yaw_ned_rad)
+            # A companion computer's sensor stamps on its own clock: its sweeps, on arrival.
+            time_s = (self._measured_s(message.time_usec / 1e6, now_s)
+                      if frame.compid == vehicle.compid else now_s)
+            sweep = range_reading(message, time_s=time_s,
+                                  yaw_ned_rad=self._assembler.yaw_ned_rad)
             if sweep is not None:
                 self._counters.range_sweeps += 1
                 self._ranges.put(sweep)
@@ -804,7 +808,7 @@ class MavlinkUdpLink(MailboxStreams):
         else:
             if kind == "ATTITUDE":  # the vehicle's clock, for camera stamps
                 self._stamps.observe(message.time_boot_ms / 1000.0, now_s)
-            sample = self._assembler.update(message, now_s)
+            sample = self._assembler.update(message, self._measured_at(message, now_s))
             if kind == "LOCAL_POSITION_NED":
                 self._position_heard_s = now_s
                 if self._rates_set and not self._flow_standby:
@@ -835,6 +839,23 @@ class MavlinkUdpLink(MailboxStreams):
             log.warning("MAVLink frames claiming vehicle %d from %s, not its address %s: "
                         "ignored (rx_other_address)",
                         self._vehicle.sysid if self._vehicle else 0, addr, self._peer)
+
+    def _measured_s(self, stamp_s: float, now_s: float) -> float:
+        """When the vehicle measured what a message stamped `stamp_s` on its clock carries,
+        on our clock; its arrival (`now_s`) when the stamp cannot be mapped. A loaded ground
+        station reads datagrams late and in bursts: a sweep placed with the pose of when it
+        was read, while the drone turns at 3 rad/s, lands a static face where it was not,
+        and the face seems to move."""
+        local_s = self._stamps.to_local(stamp_s, now_s, time.time()) if stamp_s > 0 else None
+        return now_s if local_s is None else local_s
+
+    def _measured_at(self, message: Any, now_s: float) -> float:
+        """`_measured_s` of a telemetry message, by the stamp its type carries."""
+        if hasattr(message, "time_boot_ms"):
+            return self._measured_s(message.time_boot_ms / 1000.0, now_s)
+        if hasattr(message, "time_usec"):
+            return self._measured_s(message.time_usec / 1e6, now_s)
+        return now_s
 
     def _on_vehicle_heartbeat(self, now_s: float) -> None:
         self._last_heartbeat_s = now_s

@@ -106,6 +106,7 @@ POSE_COVARIANCE_DIAGONAL = (0, 6, 11, 15, 18, 20)
 # Values beyond these are not an indoor quadrotor: reject rather than fly on them.
 MAX_POSITION_M = 1.0e4
 MAX_SPEED_MPS = 100.0
+MAX_RATE_RADPS = 35.0  # a gyro's full scale, 2000 deg/s
 NORTH_ALIGNED_FRAMES = frozenset(
     {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_GLOBAL_INT}
 )
@@ -183,7 +184,7 @@ class RxFrame:
 _USED_FLOATS: dict[str, tuple[str, ...]] = {
     "HEARTBEAT": (),
     "SYS_STATUS": (),
-    "ATTITUDE": ("roll", "pitch", "yaw"),
+    "ATTITUDE": ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
     "LOCAL_POSITION_NED": ("x", "y", "z", "vx", "vy", "vz"),
     "OPTICAL_FLOW": ("flow_comp_m_x", "flow_comp_m_y", "ground_distance"),
     "EXTENDED_SYS_STATE": (),
@@ -224,7 +225,9 @@ def _in_range(message: Any) -> bool:
     kind = message.get_type()
     if kind == "ATTITUDE":
         return bool(abs(message.roll) <= math.pi + 1e-3 and abs(message.pitch) <= math.pi + 1e-3
-                    and abs(message.yaw) <= math.tau + 1e-3)
+                    and abs(message.yaw) <= math.tau + 1e-3
+                    and all(abs(v) <= MAX_RATE_RADPS for v in (
+                        message.rollspeed, message.pitchspeed, message.yawspeed)))
     if kind == "LOCAL_POSITION_NED":
         return (all(abs(v) <= MAX_POSITION_M for v in (message.x, message.y, message.z))
                 and all(abs(v) <= MAX_SPEED_MPS for v in (message.vx, message.vy, message.vz)))

@@ -161,16 +161,22 @@ class TelemetryAssembler:
         att, motion = self._attitude, self._motion
         if att is None or motion is None:
             return None
-        yaw_room = room_yaw_from_ned_yaw(att.yaw)
+        # The sample is as old as its older part; the attitude, turned back along its rates
+        # to that instant: ATTITUDE and the velocity stream arrive apart, and a heading one
+        # period ahead of its stamp, while the drone turns at 3 rad/s, would place a range
+        # sweep 0.1 rad off.
+        time_s = min(self._attitude_s, motion.time_s)
+        back_s = time_s - self._attitude_s
+        yaw_room = room_yaw_from_ned_yaw(float(att.yaw) + float(att.yawspeed) * back_s)
         fresh = motion.time_s - self._position_s <= self._position_fresh_s
         if motion.body_frame:
             forward, left = motion.vx_mps, motion.vy_mps
         else:
             forward, left = heading_frame(motion.vx_mps, motion.vy_mps, yaw_room)
         return Telemetry(
-            time_s=min(self._attitude_s, motion.time_s),
-            roll_rad=float(att.roll),
-            pitch_rad=float(att.pitch),
+            time_s=time_s,
+            roll_rad=float(att.roll) + float(att.rollspeed) * back_s,
+            pitch_rad=float(att.pitch) + float(att.pitchspeed) * back_s,
             yaw_rad=yaw_room,
             altitude_m=motion.altitude_m,
             vx_body_mps=forward,

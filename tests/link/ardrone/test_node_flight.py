@@ -43,7 +43,10 @@ async def fly_node(at_port: int, navdata_port: int) -> dict[str, Any]:
     return result
 
 
-def check(sample: dict[str, Any], truth: TruthRecord) -> None:
+def check(sample: dict[str, Any], truth: TruthRecord, next_phase: Phase) -> None:
+    """`truth` is the state after the sample's physics step; a take-off or land command that
+    arrived between that step and the packet changed the phase already (`next_phase`, the
+    phase after the following step), as it does on the drone."""
     velocity = sample["velocity"]  # mm/s in the drone's frame: x forward, y right, z down
     assert sample["altitudeMeters"] == pytest.approx(truth.z_m, abs=0.0006)
     assert velocity["x"] == pytest.approx(truth.v_forward_mps * 1000, abs=0.01)
@@ -51,7 +54,7 @@ def check(sample: dict[str, Any], truth: TruthRecord) -> None:
     assert velocity["z"] == pytest.approx(-truth.vz_mps * 1000, abs=0.01)
     assert sample["batteryPercentage"] == round(truth.battery_pct)
     assert sample["flying"] == (1 if truth.phase is not Phase.LANDED else 0)
-    assert sample["controlState"] in CONTROL_STATES[truth.phase]
+    assert sample["controlState"] in CONTROL_STATES[truth.phase] | CONTROL_STATES[next_phase]
 
 
 async def test_the_npm_client_takes_off_moves_and_lands_and_reads_the_truth() -> None:
@@ -64,7 +67,9 @@ async def test_the_npm_client_takes_off_moves_and_lands_and_reads_the_truth() ->
     samples = result["samples"]
     assert len(samples) > 60
     for sample in samples:
-        check(sample, emulator.truth.at(sample["droneTimeMs"] / 1000.0))
+        truth = emulator.truth.at(sample["droneTimeMs"] / 1000.0)
+        step = round(truth.t_s / emulator.sim.dt_s)
+        check(sample, truth, emulator.truth.records.get(step + 1, truth).phase)
     phases = {emulator.truth.at(s["droneTimeMs"] / 1000.0).phase for s in samples}
     assert phases == set(Phase)  # it saw the whole flight
     assert max(s["velocity"]["x"] for s in samples) > 0.5 * FORWARD * 7270  # it moved

@@ -63,11 +63,11 @@ def test_a_drone_found_in_the_air_keeps_flying_unless_it_is_landing() -> None:
 
 
 def test_demo_packets_become_telemetry_at_the_receive_time() -> None:
-    sample = telemetry_from_navdata(navdata(DEMO, ControlState.FLYING), now_s=12.5)
+    sample = telemetry_from_navdata(navdata(DEMO, ControlState.FLYING), time_s=12.5)
     assert sample is not None
     assert (sample.time_s, sample.battery_pct, sample.armed) == (12.5, 70.0, True)
     assert sample.flight_state is FlightState.FLYING
-    assert telemetry_from_navdata(navdata(BOOTSTRAP, control=None), now_s=1.0) is None
+    assert telemetry_from_navdata(navdata(BOOTSTRAP, control=None), time_s=1.0) is None
 
 
 def test_config_rounds_run_once_then_again_when_the_drone_is_back_in_bootstrap() -> None:

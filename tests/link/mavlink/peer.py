@@ -186,10 +186,10 @@ class MavlinkPeer:
 
     def send_obstacles(self, distances_cm: list[int], *, increment_deg: float,
                        angle_offset_deg: float = 0.0, min_cm: int = 10, max_cm: int = 500,
-                       frame: int = mavlink.MAV_FRAME_BODY_FRD) -> None:
+                       frame: int = mavlink.MAV_FRAME_BODY_FRD, time_usec: int = 0) -> None:
         padded = distances_cm + [65535] * (72 - len(distances_cm))
         self.send(self._mav.obstacle_distance_encode(
-            0, mavlink.MAV_DISTANCE_SENSOR_LASER, padded, 0, min_cm, max_cm, increment_deg,
+            time_usec, mavlink.MAV_DISTANCE_SENSOR_LASER, padded, 0, min_cm, max_cm, increment_deg,
             angle_offset_deg, frame))
 
     async def _heartbeats(self) -> None:

@@ -371,6 +371,27 @@ async def test_a_north_aligned_sweep_is_turned_into_the_body_frame() -> None:
     assert sweep.clear_bearings_rad == ()
 
 
+async def test_a_sweep_is_stamped_when_the_vehicle_measured_it() -> None:
+    """A loaded ground station reads datagrams late: a sweep stamped on the vehicle's clock
+    keeps that instant (mapped through the telemetry's stamps); an unstamped one (time_usec
+    0, or from another component's clock) is stamped on arrival."""
+    port = free_udp_port()
+    async with MavlinkPeer(gcs_addr=("127.0.0.1", port)) as peer, listen_link(port) as link:
+        await asyncio.sleep(0.3)  # the vehicle's clock is learnt from its ATTITUDE stamps
+        ranges = link.ranges()
+        loop = asyncio.get_running_loop()
+        sent_s = loop.time()
+        peer.send_obstacles([150], increment_deg=5.0,
+                            time_usec=round((peer.vehicle_s() - 0.4) * 1e6))
+        peer.send_obstacles([150], increment_deg=5.0)
+        async with asyncio.timeout(2.0):
+            stamped = await anext(aiter(ranges))
+            unstamped = await anext(aiter(ranges))
+        received_s = loop.time()
+    assert sent_s - 0.4 - 0.01 <= stamped.time_s <= sent_s - 0.4 + 0.02
+    assert sent_s <= unstamped.time_s <= received_s
+
+
 def test_link_params_come_from_a_toml_table() -> None:
     table = tomllib.loads("[link.mavlink]\nlink_loss_s = 5.0\nz_mode = \"throttle\"\n"
                           "[link.mavlink.mjpeg]\nread_timeout_s = 1.0\n")["link"]["mavlink"]

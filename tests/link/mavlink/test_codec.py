@@ -80,6 +80,8 @@ def test_mavlink1_frames_are_read() -> None:
     (attitude(roll=math.nan), "nan_dropped"),
     (attitude(pitch=math.inf), "nan_dropped"),
     (attitude(roll=10.0), "rx_out_of_range"),
+    (frame(VEHICLE.attitude_encode(0, 0.1, 0.2, 0.3, 0, math.nan, 0)), "nan_dropped"),
+    (frame(VEHICLE.attitude_encode(0, 0.1, 0.2, 0.3, 0, 0, 1e22)), "rx_out_of_range"),
     (frame(VEHICLE.sys_status_encode(0, 0, 0, 0, 0, 0, 120, 0, 0, 0, 0, 0, 0)),
      "rx_out_of_range"),
 ])
@@ -193,6 +195,20 @@ def test_assembler_merges_and_ages_by_the_oldest_part() -> None:
     assert sample.vz_mps == pytest.approx(0.5) and sample.altitude_m == pytest.approx(1.5)
     assert sample.battery_pct is None and not sample.armed
     assert sample.flight_state is FlightState.LANDED
+
+
+def test_an_attitude_newer_than_the_velocity_is_turned_back_to_the_sample_s_instant() -> None:
+    """The sample is stamped with its older part; the newer attitude is turned back along its
+    rates to it, so a turning drone's heading matches the stamp."""
+    pos = frame(VEHICLE.local_position_ned_encode(0, 0, 0, -1.5, 0.0, 0.0, 0.0))
+    turning = frame(VEHICLE.attitude_encode(0, 0.1, 0.2, 0.5, 1.0, -1.0, 3.0))  # 3 rad/s cw
+    asm = TelemetryAssembler()
+    pos_msg, att_msg = _messages(pos, turning)
+    asm.update(pos_msg, 10.0)
+    sample = asm.update(att_msg, 10.03)
+    assert sample is not None and sample.time_s == 10.0
+    assert sample.yaw_rad == pytest.approx(room_yaw_from_ned_yaw(0.5 - 3.0 * 0.03))
+    assert (sample.roll_rad, sample.pitch_rad) == pytest.approx((0.1 - 0.03, 0.2 + 0.03))
 
 
 def test_flight_state_from_landed_state_or_from_armed_and_height() -> None:
