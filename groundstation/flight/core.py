@@ -17,6 +17,7 @@ the flight ended. The runtime reads nothing else of it.
     FOLLOW --a moving obstacle's prediction meets the path--> re-plan around it, or hold
            while none clears it (flight/traffic.py), then on
     FOLLOW --arrived--> HOVER --arrival_hover_s--> LANDING --landed--> LANDED
+    FOLLOW --no nearer the goal for stuck_after_s--> NO_PATH (no re-plans until a new goal)
     NO_PATH --no_path_land_after_s--> LANDING;  any airborne phase --safety LAND--> LANDING
     any supervised phase --the plant parts from eq. (1) (flight/health.py)--> HOVER for
            abort_hover_s --> LANDING (`model_mismatch`)
@@ -110,6 +111,7 @@ ACCEPTS_GOALS = frozenset({Phase.CHECKS, Phase.TAKEOFF, Phase.ALTITUDE, Phase.FO
 _NAN_XY = (math.nan, math.nan)
 CLEARANCE_SPACING_M = 0.05  # the room to stop is sampled this often along a path
 REJECTION_EVERY_S = 5.0  # the same rejected peer payload is told at most this often
+STUCK_PROGRESS_M = 0.3  # this much nearer the goal is progress (stuck_after_s)
 
 
 @dataclass(slots=True)
@@ -147,6 +149,11 @@ class FlightCore:
         self.plan_beside = plan_beside
         self._pending: PlanRequest | None = None
         self._asked: PlanRequest | None = None  # this tick's request
+        # The nearest the drone came to the goal, and when it last came `STUCK_PROGRESS_M`
+        # nearer; `_stuck` once it gave up on the goal (`MissionParams.stuck_after_s`).
+        self._nearest_m = math.inf
+        self._nearer_s = start_s
+        self._stuck = False
         self.params = params
         self.control = control
         self.plant = plant
@@ -520,6 +527,8 @@ class FlightCore:
         """ALTITUDE, FOLLOW, HOVER, NO_PATH, ABORT: the follower under the safety supervisor."""
         m = self.params.mission
         estimate = self._estimate
+        if self.phase is Phase.FOLLOW and self.experiment is None and not self._recovering:
+            self._watch_progress(now)
         if self.phase is Phase.FOLLOW and not self._recovering and self._pending is None \
                 and self._mismatch_s is None and self._obstacles_changed \
                 and self.status is not None \
@@ -687,7 +696,29 @@ class FlightCore:
             self.follower.replace_path(hold)
         self.status = None
 
+    def _watch_progress(self, now: float) -> None:
+        """Give up on a goal the drone has come no nearer to for `stuck_after_s`: NO_PATH,
+        which lands in `no_path_land_after_s` unless the operator sends a new goal."""
+        estimate = self._estimate
+        if estimate is None or not estimate.fresh:
+            return
+        goal = self.navigator.goal
+        remaining_m = math.dist((estimate.x_m, estimate.y_m), goal)
+        if remaining_m <= self._nearest_m - STUCK_PROGRESS_M:
+            self._nearest_m, self._nearer_s = remaining_m, now
+        stuck_after_s = self.params.mission.stuck_after_s
+        if now - self._nearer_s >= stuck_after_s:
+            self._stuck = True
+            self._pending = None
+            self.traffic.held_s = None
+            self._no_path(now, f"no {STUCK_PROGRESS_M:g} m nearer ({goal[0]:g}, {goal[1]:g}) "
+                          f"in {stuck_after_s:g} s")
+
     def _plan(self, now: float, reason: PathReason) -> None:
+        if reason in ("plan", "goal"):  # a goal to come nearer to, from here
+            self._nearest_m, self._nearer_s, self._stuck = math.inf, now, False
+        elif self._stuck:
+            return
         estimate = self._estimate
         if estimate is None or not estimate.fresh:
             self._no_path(now, "no fresh pose to plan from")

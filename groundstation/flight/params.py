@@ -34,13 +34,16 @@ class MissionParams:
     # operator's confirmed kill (the link's emergency), never an abort.
     abort_hover_s: float = 2.0
     no_path_land_after_s: float = 10.0  # NO_PATH hovers this long for a new goal, then lands
+    # FOLLOW not `STUCK_PROGRESS_M` nearer the goal for this long (held for things that move,
+    # re-planning around them in circles): NO_PATH, and no more re-plans until a new goal.
+    stuck_after_s: float = 30.0
     land_timeout_s: float = 20.0  # the link's land call, answer and descent
     mission_timeout_s: float = 300.0  # from take-off: land when the mission takes longer
 
     def __post_init__(self) -> None:
         for key in ("checks_timeout_s", "takeoff_timeout_s", "altitude_tolerance_m",
                     "altitude_timeout_s", "cruise_speed_mps", "land_timeout_s",
-                    "mission_timeout_s"):
+                    "mission_timeout_s", "stuck_after_s"):
             require(getattr(self, key) > 0, key, "must be positive")
         for key in ("min_battery_pct", "settle_radius_m", "arrival_hover_s", "abort_hover_s",
                     "no_path_land_after_s"):

@@ -137,6 +137,31 @@ def test_operator_goals_are_checked_then_flown() -> None:
     assert any(e.kind == "command" and e.details["request_id"] == "op" for e in out.events)
 
 
+def test_a_drone_no_nearer_its_goal_gives_up_on_it_until_a_new_goal() -> None:
+    """Held where it is (here: every fix at the start) for `stuck_after_s`: NO_PATH, no
+    re-plan brings it back (the failsafe's recovery neither), it lands unless the operator
+    sends a new goal, which it then flies."""
+    m = mission(stuck_after_s=1.0, no_path_land_after_s=3.0)
+    t = follow_s = airborne(m)
+    events = []
+    while phase_of(m) is Phase.FOLLOW and t < 102.0:
+        t += TICK_S
+        events += step(m, t, flying=True).events
+    assert phase_of(m) is Phase.NO_PATH and 1.0 <= t - follow_s <= 1.0 + 2.5 * TICK_S
+    assert any("no 0.3 m nearer (3, 3) in 1 s" in e.message for e in events)
+    revision = m.navigator.path.revision if m.navigator.path else 0
+    m._plan(t, "recover")  # what a failsafe's recovery asks for
+    assert phase_of(m) is Phase.NO_PATH and m.navigator.path is not None
+    assert m.navigator.path.revision == revision
+    out = step(m, t + TICK_S, flying=True, commands=(OperatorGoal("drone1", 2.0, 2.5, "op"),))
+    assert phase_of(m) is Phase.FOLLOW and out.path_changed
+    t += TICK_S
+    while phase_of(m) is not Phase.LANDING and t < 110.0:
+        t += TICK_S
+        step(m, t, flying=True)
+    assert phase_of(m) is Phase.LANDING  # stuck again on the new goal, then NO_PATH's 3 s
+
+
 def test_land_and_abort_from_the_operator() -> None:
     m = mission()
     t = airborne(m)
