@@ -26,6 +26,7 @@ from tests.support.ports import free_tcp_port
 RATE_HZ = 2.0
 
 
+@pytest.mark.realtime
 def test_a_flight_publishes_camera_jpegs_with_their_tiles_at_the_rate(tmp_path: Path) -> None:
     async def main() -> tuple[list[dict[str, object]], float]:
         port = free_tcp_port()

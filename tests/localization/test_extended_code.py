@@ -77,6 +77,7 @@ def test_texture_has_the_exact_black_area_of_the_code(i: int, j: int) -> None:
     assert black_m2 == pytest.approx(expected_m2, rel=1e-9)
 
 
+@pytest.mark.realtime
 def test_patterns_prints_the_big_room_floor_and_its_plan(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -10,6 +10,8 @@ import math
 from pathlib import Path
 from typing import Any, ClassVar
 
+import pytest
+
 from groundstation.ports import JsonObject
 from groundstation.runtime.fleet_flight import VehicleFlight, fly_fleet
 from groundstation.runtime.flight_loop import TickView
@@ -49,6 +51,7 @@ class RecordingBus(MemoryBus):
         super().publish(key, payload)
 
 
+@pytest.mark.realtime
 def test_two_drones_swap_places_head_on(tmp_path: Path) -> None:
     RecordingBus.moving = {}
     flights, score, _ = fly(CONFIGS / "two_drones_swap.toml", tmp_path, bus=RecordingBus)
@@ -69,6 +72,7 @@ def test_two_drones_swap_places_head_on(tmp_path: Path) -> None:
     assert RecordingBus.moving["bravo"][-1]["objects"] == []
 
 
+@pytest.mark.realtime
 def test_four_drones_cross_the_centre(tmp_path: Path) -> None:
     flights, score, _ = fly(CONFIGS / "four_drones_cross.toml", tmp_path)
     assert all(f.core.reached for f in flights), [f.summary() for f in flights]

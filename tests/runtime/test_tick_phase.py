@@ -65,6 +65,7 @@ def gaps_s(ticks: list[dict[str, Any]]) -> list[float]:
     return [b["t_s"] - a["t_s"] for a, b in itertools.pairwise(ticks)]
 
 
+@pytest.mark.realtime
 async def test_ticks_move_onto_the_camera_phase_the_deadline_grid_does_not(
         tmp_path: Path) -> None:
     camera = await fly_lockstep(tmp_path, runtime={"tick": "camera"}, wrap_link=LateLink)
@@ -135,6 +136,7 @@ def test_the_worker_reads_one_frame_a_period_of_a_faster_camera(tmp_path: Path) 
     assert lateness_ms[len(lateness_ms) // 2] < 2.0
 
 
+@pytest.mark.realtime
 async def test_one_lockstep_flight_twice_is_the_same_flight(tmp_path: Path) -> None:
     first = await fly_lockstep(tmp_path, seed=5, runtime=CAMERA, wrap_link=LateLink)
     second = await fly_lockstep(tmp_path, seed=5, runtime=CAMERA, wrap_link=LateLink)

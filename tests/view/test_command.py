@@ -7,6 +7,8 @@ import subprocess
 import sys
 import urllib.request
 
+import pytest
+
 from tests.bus.zenoh_fixtures import serving
 from tests.support.ports import free_tcp_port
 
@@ -16,6 +18,7 @@ def _groundstation(*argv: str, timeout_s: float = 30.0) -> subprocess.CompletedP
                           text=True, timeout=timeout_s, check=False)
 
 
+@pytest.mark.realtime
 async def test_view_says_its_address_serves_the_page_and_stops_when_told() -> None:
     port = free_tcp_port()
     async with serving() as (bus, _inbox, _session):
