@@ -194,7 +194,8 @@ class FlightRuntime:
         self.period_s = control.loop_period_s
         self.stats = TickStats()
         self._schedule = tick_schedule(params.tick, clock, self.period_s,
-                                       early_s=params.tick_early_s, grace_s=params.tick_grace_s)
+                                       early_s=params.tick_early_s, slew_s=params.tick_slew_s,
+                                       grace_s=params.tick_grace_s)
         # "camera": the worker reads frames about one period apart, not each one (CPU)
         self._locate_spacing_s = (self.period_s - params.tick_early_s
                                   if params.tick == "camera" else 0.0)

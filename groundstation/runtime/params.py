@@ -43,11 +43,13 @@ class RuntimeParams:
     link_loss_s: float = 3.5  # the drone silent this long: the link counts as lost
     localization: Literal["thread", "inline"] = "thread"  # where tiles are read in real time
     # "deadline": a fixed grid; "camera": phase-locked to the fixes, every interval in
-    # [T, T + grace] (fresher fixes; not the default yet, docs/runtime.md)
+    # [T - slew, T + grace] (fresher fixes; not the default yet, docs/runtime.md)
     tick: TickMode = "deadline"
     tick_early_s: float = 0.015  # "camera": a fix this much before the floor runs the tick
+    tick_slew_s: float = 0.003  # "camera": a tick may come this much less than T after the last
     # "camera": a tick waits this long past a period for its fix; each interval is in
-    # [T, T + grace] while the PD assumes T (20 ms flew the bursty soak's seed 3 off its path)
+    # [T - slew, T + grace] while the PD assumes T (20 ms flew the bursty soak's seed 3 off
+    # its path)
     tick_grace_s: float = 0.005
     telemetry_buffer: int = 16  # telemetry samples kept between ticks (drop-oldest, counted)
     range_buffer: int = 8  # range sweeps kept between ticks (drop-oldest, counted)
@@ -67,5 +69,6 @@ class RuntimeParams:
         require(self.link_loss_s > 0, "link_loss_s", "must be positive")
         require(self.tick_early_s >= 0, "tick_early_s", "must not be negative")
         require(self.tick_grace_s >= 0, "tick_grace_s", "must not be negative")
+        require(0 <= self.tick_slew_s <= 0.02, "tick_slew_s", "must be in [0, 0.02]")
         require(self.telemetry_buffer >= 1, "telemetry_buffer", "must be at least 1")
         require(self.range_buffer >= 1, "range_buffer", "must be at least 1")

@@ -5,16 +5,20 @@
 - `"deadline"`: tick k is due at t0 + k T, whatever the camera does (a fix waits up to a
   period for the next tick).
 - `"camera"`: the tick runs as a new localization result is ready (a `FixReport` from the
-  worker thread, or a frame in the mailbox when the tick localizes inline), but never less
-  than a period T after the tick before (the floor F), and never later than F + grace:
-  at F when a result no older than `early` is ready by then, else at the first result
-  ready in [F, F + grace], else at F + grace. A tick that took no result at all runs the
-  next at F itself (the plain grid, no grace) until results return, so a camera that
-  stops leaves a 15 Hz loop. Results out of phase move the tick later by up to `grace` a
-  tick until it lands just after them. The PD assumes T: every interval is in
-  [T, T + grace], never shorter (a tick re-anchored on an older result used to come
-  half a period after the last: under bursts of loss the PD, fed ~T/2 steps as if they
-  were T, flew into the walls), and a short grace keeps them near T under jitter.
+  worker thread, or a frame in the mailbox when the tick localizes inline). Locked (the
+  last tick took a result), tick k + 1 is meant for N = due_k + T, where due_k is when
+  tick k became due (its result's readiness, or its deadline), and runs in
+  [N - slew, N + grace]: at N - slew when a result no older than `early` before that is
+  ready by then, else at the first result ready in the window, else at N + grace. A tick
+  that took no result at all runs the next at N itself (the plain grid) until results
+  return, so a camera that stops leaves a 15 Hz loop. Results out of phase move the tick
+  by up to `slew` earlier, or `grace` later, a tick until it lands just after them, and
+  it then stays there: N counts from the due time, not from when the tick woke, so the
+  wake-up's own delay does not push every tick later (it did: ticks 0.6 ms longer than
+  T slid behind their fixes until each waited a period for the next one). The PD assumes
+  T: every interval is in [T - slew, T + grace] (a tick re-anchored on an older result
+  used to come half a period after the last: under bursts of loss the PD, fed ~T/2 steps
+  as if they were T, flew into the walls), and short bounds keep them near T under jitter.
 
 Either way a tick has a due time (a result's readiness, or the clock's: its deadline, F,
 or the grid time) and a time it was meant for (F, or the grid time): its lateness is
@@ -79,37 +83,39 @@ class DeadlineSchedule:
 
 
 class CameraSchedule:
-    """Ticks phase-locked to the localization results, T apart at least, T + grace at most."""
+    """Ticks phase-locked to the localization results, each T - slew to T + grace apart."""
 
-    def __init__(self, clock: Clock, period_s: float, *, early_s: float,
+    def __init__(self, clock: Clock, period_s: float, *, early_s: float, slew_s: float,
                  grace_s: float) -> None:
         self._clock, self._period_s = clock, period_s
-        self._early_s, self._grace_s = early_s, grace_s
+        self._early_s, self._slew_s, self._grace_s = early_s, slew_s, grace_s
         self._ready_s: float | None = None  # the newest result not yet taken by a tick
         self._wake: asyncio.Future[None] | None = None  # what a waiting tick awaits
-        self._floor_s: float | None = None  # one period after the last tick started
-        self._locked = False  # the last tick took a result: the next may wait its grace
+        self._meant_s: float | None = None  # N: one period after the last tick was due
+        self._locked = False  # the last tick took a result: the next may move by its bounds
 
     def ready(self, now_s: float) -> None:
         self._ready_s = now_s
         self._woken()
 
     async def next_tick(self) -> TickSlot:
-        clock, period, floor = self._clock, self._period_s, self._floor_s
-        if floor is None:
+        clock, period, meant = self._clock, self._period_s, self._meant_s
+        if meant is None:
             start = clock.now_s()
-            return self._took(start, TickSlot(start, 0, start + period))
-        deadline = floor + (self._grace_s if self._locked else 0.0)
+            return self._took(TickSlot(start, 0, start + period))
+        floor = meant - (self._slew_s if self._locked else 0.0)
+        deadline = meant + (self._grace_s if self._locked else 0.0)
+        earliest = floor - self._early_s
         if clock.now_s() < floor:
             await clock.sleep_until(floor)
-        if not self._fresh(floor - self._early_s):
-            await self._result_or(deadline, floor - self._early_s)
+        if not self._fresh(earliest):
+            await self._result_or(deadline, earliest)
         start, ready_s = clock.now_s(), self._ready_s
         due = deadline
-        if ready_s is not None and floor - self._early_s <= ready_s <= deadline:
+        if ready_s is not None and earliest <= ready_s <= deadline:
             due = max(ready_s, floor)
-        behind = max(0, math.floor((start - floor) / period))
-        return self._took(start, TickSlot(due, behind, due + period))
+        behind = max(0, math.floor((start - meant) / period))
+        return self._took(TickSlot(due, behind, due + period))
 
     def _fresh(self, earliest_s: float) -> bool:
         return self._ready_s is not None and self._ready_s >= earliest_s
@@ -132,15 +138,16 @@ class CameraSchedule:
         if self._wake is not None and not self._wake.done():
             self._wake.set_result(None)
 
-    def _took(self, start_s: float, slot: TickSlot) -> TickSlot:
-        """The result this tick takes (if any) sets whether the next may wait its grace."""
+    def _took(self, slot: TickSlot) -> TickSlot:
+        """The result this tick takes (if any) sets whether the next may move off the grid;
+        the next is meant for one period after this one was due (skipped periods kept)."""
         self._locked, self._ready_s = self._ready_s is not None, None
-        self._floor_s = start_s + self._period_s
+        self._meant_s = slot.due_s + (slot.skipped + 1) * self._period_s
         return slot
 
 
 def tick_schedule(mode: TickMode, clock: Clock, period_s: float, *, early_s: float,
-                  grace_s: float) -> TickSchedule:
+                  slew_s: float, grace_s: float) -> TickSchedule:
     if mode == "deadline":
         return DeadlineSchedule(clock, period_s)
-    return CameraSchedule(clock, period_s, early_s=early_s, grace_s=grace_s)
+    return CameraSchedule(clock, period_s, early_s=early_s, slew_s=slew_s, grace_s=grace_s)
