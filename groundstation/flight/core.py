@@ -145,9 +145,12 @@ class FlightCore:
         self._experiment_s: float | None = None  # when it began
         self._excited = -1  # the index of the axis under way, -1 holding between axes
         # Plans asked for in the output and answered in a later tick's inputs, the drone
-        # holding its position meanwhile (the runtime designs them in a worker thread).
+        # holding its position meanwhile, or flying on while a re-plan's old path is clear
+        # ahead (`replan_lead_m`); the runtime designs them in a worker thread.
         self.plan_beside = plan_beside
         self._pending: PlanRequest | None = None
+        # a re-plan is pending and the old path ahead is clear: flown on meanwhile
+        self._flying_on = False
         self._asked: PlanRequest | None = None  # this tick's request
         # The nearest the drone came to the goal, and when it last came `STUCK_PROGRESS_M`
         # nearer; `_stuck` once it gave up on the goal (`MissionParams.stuck_after_s`).
@@ -534,6 +537,12 @@ class FlightCore:
                 and self.status is not None \
                 and self.navigator.blocked(self.status.previous_waypoint):
             self._plan(now, "replan")
+        if self._flying_on and estimate is not None and (
+                self._pending is None or self._blocked_ahead((estimate.x_m, estimate.y_m))):
+            self._flying_on = False  # answered, or the old path's clear lead is used up
+            if self._pending is not None:
+                self._hold((estimate.x_m, estimate.y_m))
+                self._path_length_m = 0.0
         if self.phase is Phase.FOLLOW and not self._recovering and self._pending is None \
                 and self._mismatch_s is None and self.experiment is None:
             self._give_way(now)
@@ -731,10 +740,18 @@ class FlightCore:
         if self.plan_beside:
             self._pending = self._asked = self.navigator.request(start, now - self.start_s,
                                                                  reason)
-            self._hold(start)  # where the drone is, while the plan is designed
-            self._path_length_m = 0.0
+            self._flying_on = reason == "replan" and not self._blocked_ahead(start)
+            if not self._flying_on:
+                self._hold(start)  # where the drone is, while the plan is designed
+                self._path_length_m = 0.0
             return
         self._planned(now, self.navigator.plan(start, now - self.start_s, reason), reason, start)
+
+    def _blocked_ahead(self, at: tuple[float, float]) -> bool:
+        """Whether a sensed obstacle is on the old path within `replan_lead_m` ahead."""
+        from_waypoint = self.status.previous_waypoint if self.status is not None else 0
+        return self.navigator.blocked_ahead(at, from_waypoint,
+                                            self.params.mission.replan_lead_m)
 
     def _on_plan(self, answer: PlanAnswer, now: float) -> None:
         """A plan designed beside the tick: flown if it is the one asked for last and the

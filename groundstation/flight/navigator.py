@@ -178,6 +178,24 @@ class Navigator:
         margin = self.planner.safety_margin_m
         return path_blocked_by_any(remaining, self.sensed, margin)
 
+    def blocked_ahead(self, at: Point, from_waypoint: int, lead_m: float) -> bool:
+        """Whether a sensed obstacle enters the corridor of the current path within `lead_m`
+        of `at`, following the path's remainder from `from_waypoint` on."""
+        current = self.path
+        if current is None:
+            return False
+        ahead, left_m = [at], lead_m
+        for waypoint in current.waypoints[max(0, from_waypoint) + 1:]:
+            step_m = math.dist(ahead[-1], waypoint)
+            if step_m >= left_m:
+                share = left_m / step_m if step_m > 0 else 0.0
+                ahead.append((ahead[-1][0] + share * (waypoint[0] - ahead[-1][0]),
+                              ahead[-1][1] + share * (waypoint[1] - ahead[-1][1])))
+                break
+            ahead.append(waypoint)
+            left_m -= step_m
+        return path_blocked_by_any(ahead, self.sensed, self.planner.safety_margin_m)
+
     def plan(self, start: Point, time_s: float, reason: PathReason) -> DesignedPath | None:
         """Design a path from `start` to the goal around every obstacle known now; None (and
         `last_plan` says why) when the planner did not reach the goal."""

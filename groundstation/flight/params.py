@@ -37,13 +37,16 @@ class MissionParams:
     # FOLLOW not `STUCK_PROGRESS_M` nearer the goal for this long (held for things that move,
     # re-planning around them in circles): NO_PATH, and no more re-plans until a new goal.
     stuck_after_s: float = 30.0
+    # While a re-plan around a sensed obstacle is designed (beside the tick), the drone flies
+    # on along its old path as long as this much of it ahead is clear; it holds only nearer.
+    replan_lead_m: float = 0.5
     land_timeout_s: float = 20.0  # the link's land call, answer and descent
     mission_timeout_s: float = 300.0  # from take-off: land when the mission takes longer
 
     def __post_init__(self) -> None:
         for key in ("checks_timeout_s", "takeoff_timeout_s", "altitude_tolerance_m",
                     "altitude_timeout_s", "cruise_speed_mps", "land_timeout_s",
-                    "mission_timeout_s", "stuck_after_s"):
+                    "mission_timeout_s", "stuck_after_s", "replan_lead_m"):
             require(getattr(self, key) > 0, key, "must be positive")
         for key in ("min_battery_pct", "settle_radius_m", "arrival_hover_s", "abort_hover_s",
                     "no_path_land_after_s"):

@@ -59,3 +59,14 @@ def test_no_route_is_no_path() -> None:
     assert nav.plan(scenario.mission.start, 0.0, "plan") is None
     assert nav.last_plan is not None and nav.last_plan.outcome == "no_path"
     assert nav.paths == []
+
+
+def test_what_is_blocked_ahead_counts_only_the_lead_along_the_path() -> None:
+    nav = navigator()
+    path = nav.plan((0.5, 0.5), 0.0, "plan")
+    assert path is not None
+    nav.sensed = (Box(1.63, 1.63, 0.2, 0.2),)  # on the diagonal, about 1.6 m on
+    assert nav.blocked(0)
+    assert not nav.blocked_ahead((0.5, 0.5), 0, 0.5)  # clear for the first 0.5 m
+    assert nav.blocked_ahead((0.5, 0.5), 0, 2.0)
+    assert nav.blocked_ahead((1.2, 1.2), 10, 0.5)  # from nearer (past waypoint 10): into it

@@ -1,31 +1,79 @@
 """Finding 8 of issue 11 (the tick half): a plan is asked for in the core's output and
-answered in a later tick's inputs, the drone holding its position meanwhile, so the planner
-never runs on the tick. The core stays pure: the same answers give the same flight."""
+answered in a later tick's inputs, the drone holding its position meanwhile (or, for a
+re-plan around a sensed obstacle, flying on while the old path is clear for
+`replan_lead_m` ahead), so the planner never runs on the tick. The core stays pure: the
+same answers give the same flight."""
 
 from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
 
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
 from groundstation.flight.core import FlightCore
 from groundstation.flight.navigator import PlanAnswer, design
+from groundstation.flight.params import MissionParams
 from groundstation.flight.tick_io import ActionResult, Phase, TickInputs, TickOutput
 from groundstation.runtime.params import RuntimeParams
-from groundstation.types import FlightState, OperatorGoal
+from groundstation.types import FlightState, OperatorGoal, RangeReading
 from tests.flight.test_core import TICK_S, fix_at, phase_of, sample, scenario, step
 
 
-def beside() -> FlightCore:
+def beside(**mission: float) -> FlightCore:
     room = scenario()
-    return FlightCore(room, RuntimeParams(), ControlParams(), PlantParams(), room.planner,
+    params = RuntimeParams(mission=replace(MissionParams(), **mission))
+    return FlightCore(room, params, ControlParams(), PlantParams(), room.planner,
                       start_s=100.0, plan_beside=True)
 
 
 def tick(m: FlightCore, t_s: float, *answers: PlanAnswer,
-         goal: OperatorGoal | None = None) -> TickOutput:
+         goal: OperatorGoal | None = None, ranges: tuple[RangeReading, ...] = ()
+         ) -> TickOutput:
     return m.step(TickInputs(now_s=t_s, telemetry=[sample(t_s, altitude_m=1.2,
                                                           state=FlightState.FLYING)],
                              fixes=[fix_at(t_s)], frames_received=10, plans=answers,
-                             commands=(goal,) if goal else ()))
+                             commands=(goal,) if goal else (), ranges=ranges))
+
+
+def following(m: FlightCore) -> float:
+    """Take off and fly the first plan; the time of the next tick."""
+    step(m, 100.0, flying=False)
+    step(m, 100.0 + TICK_S, flying=False)
+    asked = step(m, 100.0 + 2 * TICK_S, flying=True,
+                 actions=(ActionResult("takeoff", True),)).plan
+    assert asked is not None
+    tick(m, 100.0 + 3 * TICK_S, design(asked))
+    assert phase_of(m) is Phase.FOLLOW
+    return 100.0 + 4 * TICK_S
+
+
+def sweep_of_the_box(t_s: float) -> RangeReading:
+    """fig14_room's unknown box, 1.6 m on along the diagonal from the start (heading 0)."""
+    return RangeReading(time_s=t_s, bearings_rad=(0.785398,), distances_m=(1.6,),
+                        clear_bearings_rad=(), min_range_m=0.05, max_range_m=2.0,
+                        sector_width_rad=0.1)
+
+
+@pytest.mark.parametrize(("lead_m", "flies_on"), [(0.5, True), (3.0, False)])
+def test_a_re_plan_flies_on_along_the_old_path_while_it_is_clear_ahead(
+        lead_m: float, flies_on: bool) -> None:
+    m = beside(replan_lead_m=lead_m)
+    t = following(m)
+    old = m.follower.path if m.follower is not None else None
+    for _ in range(10):  # until the map holds the box and the re-plan is asked for
+        out = tick(m, t, ranges=(sweep_of_the_box(t),))
+        t += TICK_S
+        if out.plan is not None:
+            break
+    assert out.plan is not None and out.plan.reason == "replan"
+    assert m.follower is not None
+    assert (m.follower.path is old) is flies_on  # else held where it is (one waypoint)
+    assert len(m.follower.path.waypoints) > 1 or not flies_on
+    out = tick(m, t, design(out.plan))
+    assert out.path_changed and out.snapshot.path is not None
+    assert out.snapshot.path.reason == "replan" and phase_of(m) is Phase.FOLLOW
 
 
 def test_the_plan_is_asked_for_held_for_and_flown_when_answered() -> None:
