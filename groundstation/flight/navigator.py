@@ -14,6 +14,7 @@ took is read with the `plan_timer` given (none by default: the navigator reads n
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -180,15 +181,18 @@ class Navigator:
 
     def blocked_ahead(self, at: Point, from_waypoint: int, lead_m: float) -> bool:
         """Whether a sensed obstacle enters the corridor of the current path within `lead_m`
-        of `at`, following the path's remainder from `from_waypoint` on."""
+        ahead of `at`'s nearest point on the path's remainder from `from_waypoint` on (the
+        follower's waypoint index may lag the drone; the way from `at` onto it counts)."""
         current = self.path
         if current is None:
             return False
-        ahead, left_m = [at], lead_m
-        for waypoint in current.waypoints[max(0, from_waypoint) + 1:]:
+        remaining = current.waypoints[max(0, from_waypoint):]
+        nearest, after = _nearest_on(remaining, at)
+        ahead, left_m = [at, nearest], lead_m
+        for waypoint in remaining[after:]:
             step_m = math.dist(ahead[-1], waypoint)
             if step_m >= left_m:
-                share = left_m / step_m if step_m > 0 else 0.0
+                share = left_m / step_m
                 ahead.append((ahead[-1][0] + share * (waypoint[0] - ahead[-1][0]),
                               ahead[-1][1] + share * (waypoint[1] - ahead[-1][1])))
                 break
@@ -277,3 +281,22 @@ def touched_unknown(scenario: Scenario, sensed: Sequence[BoxLike], slack_m: floa
 
     return tuple(i for i, obstacle in enumerate(scenario.obstacles)
                  if not obstacle.known and any(touch(obstacle, box) for box in sensed))
+
+
+def _nearest_on(waypoints: Sequence[Point], at: Point) -> tuple[Point, int]:
+    """The point of the polyline `waypoints` nearest to `at`, and the index of the first
+    waypoint after it."""
+    if len(waypoints) == 1:
+        return waypoints[0], 1
+    best: tuple[float, Point, int] | None = None
+    for i, (a, b) in enumerate(itertools.pairwise(waypoints)):
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        span = dx * dx + dy * dy
+        s = 0.0 if span == 0 else min(max(((at[0] - a[0]) * dx + (at[1] - a[1]) * dy)
+                                          / span, 0.0), 1.0)
+        point = (a[0] + s * dx, a[1] + s * dy)
+        distance = math.dist(point, at)
+        if best is None or distance < best[0]:
+            best = (distance, point, i + 1)
+    assert best is not None
+    return best[1], best[2]

@@ -13,7 +13,7 @@ import pytest
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
 from groundstation.flight.core import FlightCore
-from groundstation.flight.navigator import PlanAnswer, design
+from groundstation.flight.navigator import PlanAnswer, PlanRequest, design
 from groundstation.flight.params import MissionParams
 from groundstation.flight.tick_io import ActionResult, Phase, TickInputs, TickOutput
 from groundstation.runtime.params import RuntimeParams
@@ -29,11 +29,11 @@ def beside(**mission: float) -> FlightCore:
 
 
 def tick(m: FlightCore, t_s: float, *answers: PlanAnswer,
-         goal: OperatorGoal | None = None, ranges: tuple[RangeReading, ...] = ()
-         ) -> TickOutput:
+         goal: OperatorGoal | None = None, ranges: tuple[RangeReading, ...] = (),
+         at: tuple[float, float] = (0.5, 0.5)) -> TickOutput:
     return m.step(TickInputs(now_s=t_s, telemetry=[sample(t_s, altitude_m=1.2,
                                                           state=FlightState.FLYING)],
-                             fixes=[fix_at(t_s)], frames_received=10, plans=answers,
+                             fixes=[fix_at(t_s, *at)], frames_received=10, plans=answers,
                              commands=(goal,) if goal else (), ranges=ranges))
 
 
@@ -56,22 +56,28 @@ def sweep_of_the_box(t_s: float) -> RangeReading:
                         sector_width_rad=0.1)
 
 
+def asked_to_replan(m: FlightCore, t_s: float) -> tuple[PlanRequest, float]:
+    """Sweeps of the box until the map holds it and a re-plan is asked for; the request
+    and the next tick's time."""
+    for _ in range(10):
+        out = tick(m, t_s, ranges=(sweep_of_the_box(t_s),))
+        t_s += TICK_S
+        if out.plan is not None:
+            return out.plan, t_s
+    raise AssertionError("no re-plan asked for")
+
+
 @pytest.mark.parametrize(("lead_m", "flies_on"), [(0.5, True), (3.0, False)])
 def test_a_re_plan_flies_on_along_the_old_path_while_it_is_clear_ahead(
         lead_m: float, flies_on: bool) -> None:
     m = beside(replan_lead_m=lead_m)
     t = following(m)
     old = m.follower.path if m.follower is not None else None
-    for _ in range(10):  # until the map holds the box and the re-plan is asked for
-        out = tick(m, t, ranges=(sweep_of_the_box(t),))
-        t += TICK_S
-        if out.plan is not None:
-            break
-    assert out.plan is not None and out.plan.reason == "replan"
-    assert m.follower is not None
+    asked, t = asked_to_replan(m, t)
+    assert asked.reason == "replan" and m.follower is not None
     assert (m.follower.path is old) is flies_on  # else held where it is (one waypoint)
     assert len(m.follower.path.waypoints) > 1 or not flies_on
-    out = tick(m, t, design(out.plan))
+    out = tick(m, t, design(asked))
     assert out.path_changed and out.snapshot.path is not None
     assert out.snapshot.path.reason == "replan" and phase_of(m) is Phase.FOLLOW
 
@@ -111,3 +117,21 @@ def test_a_newer_request_makes_the_older_answer_stale() -> None:
     out = tick(m, t + 4 * TICK_S, design(third))
     assert out.path_changed and out.snapshot.path is not None
     assert out.snapshot.path.goal == (3.0, 3.0) and out.snapshot.path.reason == "goal"
+
+
+def test_flying_on_holds_where_the_clear_lead_is_used_up_before_the_answer() -> None:
+    m = beside(replan_lead_m=0.5)
+    asked, t = asked_to_replan(m, following(m))
+    assert m.follower is not None and len(m.follower.path.waypoints) > 1
+    held_at = None
+    for k in range(1, 30):  # along the diagonal towards the box, the plan still designed
+        x = 0.5 + 0.03 * k
+        tick(m, t, at=(x, x))
+        t += TICK_S
+        if len(m.follower.path.waypoints) == 1:
+            held_at = x
+            break
+    assert held_at is not None and held_at < 1.3  # 0.5 m before the box's safety region
+    assert m.navigator.free(held_at, held_at)
+    out = tick(m, t, design(asked), at=(held_at, held_at))
+    assert out.path_changed and phase_of(m) is Phase.FOLLOW
