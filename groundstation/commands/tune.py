@@ -99,6 +99,10 @@ def run(args: argparse.Namespace) -> int:
         given = [name for name in _DESIGN_ONLY if getattr(args, name) not in (None, [])]
         if given:
             raise InputError(f"--{given[0].replace('_', '-')}: only with --design")
+    if args.png is not None:  # a path that cannot be written fails now, not after the work
+        from groundstation.plots.room import check_figure_path
+
+        check_figure_path(args.png)
     params, configured_plant = _load(args.config)
     plant_params = with_latency(configured_plant, args.latency_ms / 1000.0)
     if args.design:

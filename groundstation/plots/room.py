@@ -9,6 +9,8 @@ figure on the Agg canvas, without pyplot (`figure.savefig(path, dpi=figure.dpi)`
 
 from __future__ import annotations
 
+import errno
+import os
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -159,4 +161,18 @@ def save_figure(figure: Figure, path: str | Path, **options: Any) -> None:
         begun = Path(path)
         if begun.is_file() and not begun.is_symlink():
             begun.unlink()
-        raise InputError(f"{path}: cannot write the figure: {exc.strerror or exc}") from None
+        raise _cannot_write(path, exc.strerror or str(exc)) from None
+
+
+def check_figure_path(path: str | Path) -> None:
+    """Refuse before any drawing what `save_figure` would refuse after it: a folder, or a
+    file in a folder that does not exist."""
+    target = Path(path)
+    if target.is_dir():
+        raise _cannot_write(path, os.strerror(errno.EISDIR))
+    if not target.parent.is_dir():
+        raise _cannot_write(path, os.strerror(errno.ENOENT))
+
+
+def _cannot_write(path: str | Path, why: str) -> InputError:
+    return InputError(f"{path}: cannot write the figure: {why}")
