@@ -106,6 +106,7 @@ class SilencedBravo(MemoryBus):
         super().publish(key, payload)
 
 
+@pytest.mark.realtime
 def test_a_peer_that_falls_silent_is_avoided_at_its_last_known_place(tmp_path: Path) -> None:
     scenario = tmp_path / "silent.toml"
     scenario.write_text(SILENT)

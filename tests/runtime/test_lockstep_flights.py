@@ -13,6 +13,7 @@ from tests.runtime.lockstep import DEFAULT_SCENARIO, fly_lockstep
 from tests.support.paths import CONFIGS
 
 
+@pytest.mark.realtime
 async def test_the_default_room_is_flown_around_the_unknown_obstacle(tmp_path: Path) -> None:
     flown = await fly_lockstep(tmp_path)
     summary = summarize(flown.records, log="", plot=None)

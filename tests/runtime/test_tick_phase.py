@@ -82,6 +82,7 @@ async def test_ticks_move_onto_the_camera_phase_the_deadline_grid_does_not(
         assert not any(t["timing"]["overrun"] or t["timing"]["skipped"] for t in flown.ticks())
 
 
+@pytest.mark.realtime
 async def test_frames_hidden_keep_a_15_hz_grid_and_the_lock_returns(tmp_path: Path) -> None:
     hidden = Fault(after_s=1.0, duration_s=1.5)
     spoiled: list[SpoiledLink] = []
@@ -103,6 +104,7 @@ async def test_frames_hidden_keep_a_15_hz_grid_and_the_lock_returns(tmp_path: Pa
     assert flown.mission.outcome == "reached"
 
 
+@pytest.mark.realtime
 async def test_bursts_of_loss_keep_every_interval_near_a_period(tmp_path: Path) -> None:
     """Seed 3 of the bursty soak: a tick re-anchored on an older fix once came half a period
     after the last, and the PD, fed that as a whole period, flew into a wall (4 collisions)."""

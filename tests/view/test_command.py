@@ -36,6 +36,7 @@ async def test_view_says_its_address_serves_the_page_and_stops_when_told() -> No
         assert "bus messages forwarded" in rest
 
 
+@pytest.mark.realtime
 def test_view_without_a_ground_station_is_one_line_and_status_2() -> None:
     done = _groundstation("view", "--port", "0", "--connect",
                           f"tcp/127.0.0.1:{free_tcp_port()}")

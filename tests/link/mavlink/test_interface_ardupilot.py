@@ -70,6 +70,7 @@ async def test_local_frame_setpoints_turn_with_the_heading() -> None:
     assert setpoint_values(setpoint)[:2] == pytest.approx((0.0, PLANT.x.gain * 0.1), abs=1e-6)
 
 
+@pytest.mark.realtime
 async def test_a_refused_mode_stops_the_take_off() -> None:
     async with vehicle_and_link(ARDUPILOT) as (peer, link):
         peer.policies[mavlink.MAV_CMD_DO_SET_MODE] = "deny"
