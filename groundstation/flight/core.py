@@ -542,7 +542,6 @@ class FlightCore:
             self._flying_on = False  # answered, or the old path's clear lead is used up
             if self._pending is not None:
                 self._hold((estimate.x_m, estimate.y_m))
-                self._path_length_m = 0.0
         if self.phase is Phase.FOLLOW and not self._recovering and self._pending is None \
                 and self._mismatch_s is None and self.experiment is None:
             self._give_way(now)
@@ -696,7 +695,8 @@ class FlightCore:
         return command
 
     def _hold(self, point: tuple[float, float]) -> None:
-        """The follower holds `point` (clipped to the geofence) at the mission altitude."""
+        """The follower holds `point` (clipped to the geofence) at the mission altitude: no
+        path remains to measure progress along."""
         hold = WaypointPath((self.fence.clip(*point),), self.scenario.mission.altitude_m,
                             self.params.mission.cruise_speed_mps)
         if self.follower is None:
@@ -704,6 +704,7 @@ class FlightCore:
         else:
             self.follower.replace_path(hold)
         self.status = None
+        self._path_length_m = 0.0
 
     def _watch_progress(self, now: float) -> None:
         """Give up on a goal the drone has come no nearer to for `stuck_after_s`: NO_PATH,
@@ -743,7 +744,6 @@ class FlightCore:
             self._flying_on = reason == "replan" and not self._blocked_ahead(start)
             if not self._flying_on:
                 self._hold(start)  # where the drone is, while the plan is designed
-                self._path_length_m = 0.0
             return
         self._planned(now, self.navigator.plan(start, now - self.start_s, reason), reason, start)
 
@@ -885,7 +885,7 @@ class FlightCore:
             self._hold((estimate.x_m, estimate.y_m))
         else:
             self._recovering = True
-        self._path_length_m = 0.0
+            self._path_length_m = 0.0
 
     def _recover(self, now: float) -> None:
         """The failsafe is over: once the pose is fresh, hold where the drone is, then decide.
@@ -896,7 +896,6 @@ class FlightCore:
             return
         self._recovering = False
         self._hold((estimate.x_m, estimate.y_m))
-        self._path_length_m = 0.0
         if self.supervisor is not None:
             self.supervisor.reset_progress()
         self._event(now, "failsafe", "recovered: holding the current pose",
