@@ -126,6 +126,10 @@ def lockstep(setup: Any, folder: Path, *, tiles: bool,
 
     tile = tile_localizer(setup.localizer())
     read = [0]
+    # A "before" tree may be older than `Fix.tiles_read`.
+    read_tile: dict[str, Any] = (
+        {"tiles_read": ((0, 0),)} if "tiles_read" in {f.name for f in dataclasses.fields(Fix)}
+        else {"tile": (0, 0), "tiles_seen": 1})
 
     async def run() -> tuple[list[dict[str, Any]], float, float]:
         scenario = setup.scenario
@@ -133,7 +137,7 @@ def lockstep(setup: Any, folder: Path, *, tiles: bool,
             def localize(frame: Any, telemetry: Any) -> Any:
                 if not tiles:
                     pose = emu.sim.pose
-                    return Fix(pose.x_m, pose.y_m, pose.yaw_rad, pose.z_m, 1.0, (0, 0), 1)
+                    return Fix(pose.x_m, pose.y_m, pose.yaw_rad, pose.z_m, 1.0, **read_tile)
                 read[0] += 1
                 if (kept is not None and read[0] % DETECTOR_EVERY == 0
                         and len(kept) < DETECTOR_FRAMES):

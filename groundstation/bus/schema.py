@@ -253,10 +253,11 @@ def event_payload(*, vehicle: str, time_s: float, unix_time_s: float, kind: Even
 
 def camera_payload(*, vehicle: str, time_s: float, unix_time_s: float, sequence: int,
                    width_px: int, height_px: int, jpeg_base64: str, fix: FixLike | None,
-                   tiles: Sequence[tuple[tuple[int, int], Sequence[tuple[float, float]]]],
+                   tiles: Sequence[tuple[tuple[int, int], Sequence[tuple[float, float]], bool]],
                    ) -> dict[str, object]:
     """A bottom-camera frame as JPEG (base64), the fix read from it and the outlines of the
-    tiles in it, in the image's pixels (u right, v down), at `camera_rate_hz`."""
+    tiles in it, in the image's pixels (u right, v down), each with whether the fix read it,
+    at `camera_rate_hz`."""
     return {"schema": CAMERA, "vehicle": vehicle, "time_s": _num(time_s, 3),
             "unix_time_s": _num(unix_time_s, 3), "sequence": sequence,
             "width_px": width_px, "height_px": height_px, "format": "jpeg",
@@ -266,8 +267,9 @@ def camera_payload(*, vehicle: str, time_s: float, unix_time_s: float, sequence:
                 "altitude_m": _num(fix.altitude_m), "quality": _num(fix.quality, 3),
                 "tile": list(fix.tile), "tiles_seen": fix.tiles_seen},
             "tiles": [{"code": list(code), "corners_px": [[_num(u, 1), _num(v, 1)]
-                                                          for u, v in corners]}
-                      for code, corners in tiles]}
+                                                          for u, v in corners],
+                       "read": read}
+                      for code, corners, read in tiles]}
 
 
 def reply_payload(*, vehicle: str, command: CommandKind, accepted: bool, reason: str = "",

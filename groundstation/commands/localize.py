@@ -106,6 +106,7 @@ def fix_to_json(fix: Fix | None) -> dict[str, object]:
             "altitude_m": None,
             "quality": None,
             "tiles_seen": 0,
+            "tiles_read": [],
         }
     return {
         "found": True,
@@ -116,4 +117,5 @@ def fix_to_json(fix: Fix | None) -> dict[str, object]:
         "altitude_m": fix.altitude_m,
         "quality": fix.quality,
         "tiles_seen": fix.tiles_seen,
+        "tiles_read": [[i, j] for i, j in fix.tiles_read],
     }

@@ -318,7 +318,7 @@ class Localizer:
         )
         if fit is None or not p.min_altitude_m <= fit.altitude_m <= p.max_altitude_m:
             return None
-        nearest = min(
+        read = sorted(
             (trusted[t][0].code for t in group),
             key=lambda code: abs(complex(*self.floor.tile_centre_m(*code)) - fit.centre_m),
         )
@@ -329,8 +329,7 @@ class Localizer:
             yaw_rad=wrap_angle_rad(fit.yaw_rad),
             altitude_m=fit.altitude_m,
             quality=self._quality(chosen, residual_px, altitude_m),
-            tile=nearest,
-            tiles_seen=len(group),
+            tiles_read=tuple(read),
         )
 
     def _quality(

@@ -5,9 +5,11 @@ rate, with the outlines of the floor tiles in it (docs/zenoh-schema.md, `camera`
     shot = feed.shoot(frame, fix, telemetry)   # in the localization worker's thread
 
 `shoot` encodes, so it runs where the frame was read (the worker thread in real time),
-never on the event loop. The tiles are those whole in the image at the fix's pose (where
-the detector found its tiles; the fix says how many it accepted and the nearest one), in
-the raw image's pixels: the same lens distortion as the JPEG, so a page draws them as is.
+never on the event loop. The tiles are those whole in the image at the fix's pose, each
+marked read when the detector read and accepted its code in this frame (`Fix.tiles_read`),
+so a watcher sees which tiles the fix rests on and which it missed or refused. Their
+outlines are in the raw image's pixels: the same lens distortion as the JPEG, so a page
+draws them as is.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import base64
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -32,6 +35,14 @@ Corners = tuple[tuple[float, float], ...]
 """A tile's four frame corners in pixels (u right, v down), counter-clockwise on the floor."""
 
 
+class ShotTile(NamedTuple):
+    """A floor tile in a shot."""
+
+    code: tuple[int, int]
+    corners_px: Corners
+    read: bool  # the detector read and accepted this tile's code in the frame
+
+
 @dataclass(frozen=True, slots=True)
 class CameraShot:
     """One frame as JPEG, the fix read from it and the tiles in it."""
@@ -43,7 +54,7 @@ class CameraShot:
     jpeg: bytes
     jpeg_base64: str  # the same, for a JSON payload: encoded here, in the thread
     fix: Fix | None
-    tiles: tuple[tuple[tuple[int, int], Corners], ...]  # (code, corners) of each tile
+    tiles: tuple[ShotTile, ...]
 
 
 Record = Callable[[float, CameraShot], None]
@@ -91,8 +102,7 @@ class CameraFeed:
                           int(image.shape[0]), data, base64.b64encode(data).decode("ascii"), fix,
                           () if fix is None else self._tiles(fix, telemetry))
 
-    def _tiles(self, fix: Fix, telemetry: Telemetry | None
-               ) -> tuple[tuple[tuple[int, int], Corners], ...]:
+    def _tiles(self, fix: Fix, telemetry: Telemetry | None) -> tuple[ShotTile, ...]:
         roll, pitch = ((telemetry.roll_rad, telemetry.pitch_rad) if telemetry is not None
                        else (0.0, 0.0))
         pose = Pose(fix.x_m, fix.y_m, fix.altitude_m, roll, pitch, fix.yaw_rad)
@@ -101,9 +111,13 @@ class CameraFeed:
         with np.errstate(invalid="ignore"):  # NaN: a corner behind the camera
             inside = ((pixels[..., 0] >= 0) & (pixels[..., 0] <= w - 1)
                       & (pixels[..., 1] >= 0) & (pixels[..., 1] <= h - 1)).all(axis=1)
-        return tuple((self._codes[k], tuple((round(float(u), 1), round(float(v), 1))
-                                            for u, v in pixels[k]))
-                     for k in np.flatnonzero(inside))
+        read = np.array([code in fix.tiles_read for code in self._codes])
+        # A tile read at the image's edge may land a fraction of a pixel outside at the fitted
+        # pose: it is drawn all the same.
+        drawn = np.flatnonzero(inside | (read & np.isfinite(pixels).all(axis=(1, 2))))
+        return tuple(ShotTile(self._codes[k], tuple((round(float(u), 1), round(float(v), 1))
+                                                    for u, v in pixels[k]), bool(read[k]))
+                     for k in drawn)
 
 
 def camera_feed(localization: LocalizationConfig, rate_hz: float, *,

@@ -40,6 +40,7 @@ KNOWN, SENSED, INFLATION = (Color(r=0.4, g=0.4, b=0.45, a=0.9), Color(r=0.95, g=
                             Color(r=0.95, g=0.5, b=0.1, a=0.2))
 WALLS, PATH = Color(r=0.1, g=0.1, b=0.1, a=1.0), Color(r=0.1, g=0.4, b=0.9, a=1.0)
 TILE = Color(r=0.1, g=0.85, b=0.3, a=1.0)
+TILE_NOT_READ = Color(r=0.6, g=0.6, b=0.6, a=1.0)
 
 
 def stamp(unix_ns: int) -> Timestamp:
@@ -111,12 +112,13 @@ def camera_image(jpeg: bytes, unix_ns: int) -> CompressedImage:
                            format="jpeg")
 
 
-def tile_outlines(tiles: Sequence[tuple[tuple[int, int], Sequence[tuple[float, float]]]],
+def tile_outlines(tiles: Sequence[tuple[tuple[int, int], Sequence[tuple[float, float]], bool]],
                   unix_ns: int) -> ImageAnnotations:
-    """Each tile's frame as a line loop on the image. Foxglove's pixel origin is the corner
-    of the first pixel, OpenCV's (the outlines') its centre: half a pixel apart."""
+    """Each tile's frame as a line loop on the image: green when the fix read it, grey when
+    it was in view and not read. Foxglove's pixel origin is the corner of the first pixel,
+    OpenCV's (the outlines') its centre: half a pixel apart."""
     loops = [PointsAnnotation(timestamp=stamp(unix_ns), type=PointsAnnotationType.LineLoop,
                               points=[Point2(x=u + 0.5, y=v + 0.5) for u, v in corners],
-                              outline_color=TILE, thickness=2.0)
-             for _code, corners in tiles]
+                              outline_color=TILE if read else TILE_NOT_READ, thickness=2.0)
+             for _code, corners, read in tiles]
     return ImageAnnotations(points=loops)

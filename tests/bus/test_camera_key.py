@@ -64,6 +64,7 @@ def test_a_flight_publishes_camera_jpegs_with_their_tiles_at_the_rate(tmp_path: 
         assert isinstance(fix, dict)
         codes = [tuple(t["code"]) for t in tiles]
         assert tuple(fix["tile"]) in codes  # the tile the fix is nearest is drawn
+        assert sum(bool(t["read"]) for t in tiles) == fix["tiles_seen"]  # and each one it read
         for tile in tiles:
             corners = np.array(tile["corners_px"])
             assert corners.shape == (4, 2)

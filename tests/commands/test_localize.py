@@ -17,7 +17,8 @@ from groundstation.localization.render import render_camera_view
 from groundstation.types import Pose
 from tests.localization.frames import CAMERA, FLOOR
 
-JSON_KEYS = ["found", "tile", "x_m", "y_m", "yaw_rad", "altitude_m", "quality", "tiles_seen"]
+JSON_KEYS = ["found", "tile", "x_m", "y_m", "yaw_rad", "altitude_m", "quality", "tiles_seen",
+             "tiles_read"]
 POSE = Pose(1.3, 2.2, 1.1, roll_rad=0.05, pitch_rad=-0.04, yaw_rad=0.5)
 
 
@@ -46,7 +47,8 @@ def test_localize_prints_the_pose_as_json(
     assert math.hypot(result["x_m"] - POSE.x_m, result["y_m"] - POSE.y_m) < 0.005
     assert abs(result["yaw_rad"] - POSE.yaw_rad) < 0.005
     assert result["altitude_m"] == 1.1 and 0 < result["quality"] <= 1
-    assert result["tiles_seen"] >= 1
+    assert result["tiles_seen"] == len(result["tiles_read"]) >= 1
+    assert result["tiles_read"][0] == result["tile"]  # the nearest first
 
 
 def test_localize_reads_jpeg_and_colour(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -73,7 +75,8 @@ def test_no_tile_is_found_false(
     cv2.imwrite(str(path), np.full((240, 320), fill, np.uint8))
     code, out, _ = localize(capsys, str(path), "--json")
     assert code == 0
-    assert json.loads(out) == dict.fromkeys(JSON_KEYS) | {"found": False, "tiles_seen": 0}
+    assert json.loads(out) == dict.fromkeys(JSON_KEYS) | {"found": False, "tiles_seen": 0,
+                                                             "tiles_read": []}
 
 
 def _bad_files(tmp_path: Path, frame_png: Path) -> dict[str, Path]:

@@ -51,7 +51,7 @@ def sample(t_s: float, *, altitude_m: float = 0.0, state: FlightState = FlightSt
 
 
 def fix_at(t_s: float, x_m: float = 0.5, y_m: float = 0.5) -> FixReport:
-    return FixReport(t_s, 0, Fix(x_m, y_m, 0.0, 1.2, 0.9, (1, 1), 1), 1.0)
+    return FixReport(t_s, 0, Fix(x_m, y_m, 0.0, 1.2, 0.9, ((1, 1),)), 1.0)
 
 
 def step(m: FlightCore, t_s: float, *, flying: bool, frames: int = 10, fix: bool = True,
@@ -202,7 +202,7 @@ def test_non_finite_telemetry_and_fixes_are_dropped_and_counted() -> None:
     m = mission()
     t = airborne(m)
     bad = replace(sample(t + TICK_S, altitude_m=math.nan, state=FlightState.FLYING))
-    nan_fix = FixReport(t + TICK_S, 1, Fix(math.nan, 0.5, 0.0, 1.2, 0.9, (1, 1), 1), 1.0)
+    nan_fix = FixReport(t + TICK_S, 1, Fix(math.nan, 0.5, 0.0, 1.2, 0.9, ((1, 1),)), 1.0)
     out = m.step(TickInputs(now_s=t + TICK_S, telemetry=[bad], fixes=[nan_fix, fix_at(t)],
                             frames_received=20))
     assert m.counters.telemetry_rejected == 1 and m.counters.fixes_rejected == 1

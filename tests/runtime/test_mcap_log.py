@@ -120,7 +120,7 @@ def test_camera_shots_are_compressed_images_at_a_bounded_rate(tmp_path: Path) ->
     mcap.add(flight_records()[0], b"{}")  # the header: the file's start time
     rng = np.random.default_rng(1)
     above_a_tile = Fix(x_m=1.0, y_m=1.0, yaw_rad=0.3, altitude_m=1.0, quality=0.9,
-                       tile=(2, 2), tiles_seen=3)
+                       tiles_read=((2, 2), (1, 2), (2, 1)))
     for k in range(4 * 15):
         image = rng.integers(0, 256, (240, 320), dtype=np.uint8)
         shot = feed.shoot(CameraFrame(image, k / 15, k / 15, k), above_a_tile, None)

@@ -39,7 +39,8 @@ const drone = document.querySelector('#drones .drone'), map = document.getElemen
 const reply = document.getElementById('reply'), camera = document.getElementById('camera');
 return {camera: {updates: Number(camera.dataset.updates), tiles: Number(camera.dataset.tiles),
                  src: document.getElementById('camera-image').src.slice(0, 23),
-                 outlines: document.querySelectorAll('#camera-tiles polygon').length},
+                 outlines: document.querySelectorAll('#camera-tiles polygon').length,
+                 read: document.querySelectorAll('#camera-tiles polygon:not(.not-read)').length},
         phase: document.body.dataset.phase, connected: document.body.dataset.connected,
         x: drone ? Number(drone.dataset.x) : null, y: drone ? Number(drone.dataset.y) : null,
         sensed: Number(map.dataset.sensedCount), abandoned: Number(map.dataset.abandonedPaths),
@@ -137,6 +138,7 @@ def test_the_page_follows_a_real_time_flight_and_sends_a_goal(
     assert last["camera"]["src"] == "data:image/jpeg;base64,"
     assert any(s["camera"]["tiles"] > 0 and s["camera"]["outlines"] == s["camera"]["tiles"]
                for s in samples)
+    assert any(s["camera"]["read"] > 0 for s in samples)  # the tiles the fix read stand out
     # Not blank: the room's tiles, the drone's colour and the obstacles are all in the image.
     image = cv2.imread(str(screenshot))
     assert image is not None and image.shape[0] > 400

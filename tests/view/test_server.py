@@ -85,13 +85,14 @@ async def test_the_camera_is_forwarded_and_a_late_page_gets_the_newest_frame() -
         return schema.camera_payload(
             vehicle="drone1", time_s=sequence / 2, unix_time_s=time.time(), sequence=sequence,
             width_px=2, height_px=1, jpeg_base64="/9j/", fix=None,
-            tiles=[((1, 2), [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)])])
+            tiles=[((1, 2), [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)], True)])
 
     async with view_of_bus() as (bus, _inbox, view), aiohttp.ClientSession() as client:
         async with client.ws_connect(f"{view.url}ws") as ws:
             shown = await _until_seen(ws, bus, "camera", frame(1))
             assert shown["tiles"][0] == {"code": [1, 2], "corners_px": [[0.0, 0.0], [1.0, 0.0],
-                                                                        [1.0, 1.0], [0.0, 1.0]]}
+                                                                        [1.0, 1.0], [0.0, 1.0]],
+                                         "read": True}
             bus.publish(schema.topic_key("drone1", "camera"), frame(2))
             assert (await next_message(ws, "groundstation/drone1/camera"))["sequence"] == 2
         async with client.ws_connect(f"{view.url}ws") as late:  # the newest only, not all

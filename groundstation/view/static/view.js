@@ -203,8 +203,9 @@ function onCamera(v, msg) {
   const nearest = msg.fix ? msg.fix.tile.join(",") : "";
   for (const tile of msg.tiles) {
     const code = tile.code.join(",");
-    el("polygon", {class: code === nearest ? "camera-tile nearest" : "camera-tile",
-      points: tile.corners_px.map((c) => c.join(",")).join(" "), "data-code": code}, overlay);
+    const kind = !tile.read ? "not-read" : code === nearest ? "nearest" : "read";
+    el("polygon", {class: `camera-tile ${kind}`, "data-code": code,
+      points: tile.corners_px.map((c) => c.join(",")).join(" ")}, overlay);
     const [u, v0] = tile.corners_px[0];
     el("text", {class: "camera-code", x: u, y: v0}, overlay).textContent = code;
   }
@@ -212,7 +213,7 @@ function onCamera(v, msg) {
     ? `${v.name} ${fmt(msg.time_s, 1, " s")}: ${msg.fix.tiles_seen} tile(s) read`
     : `${v.name} ${fmt(msg.time_s, 1, " s")}: no fix`;
   Object.assign(box.dataset, {vehicle: v.name, sequence: msg.sequence, tiles: msg.tiles.length,
-    updates: (Number(box.dataset.updates) || 0) + 1});
+    read: msg.tiles.filter((t) => t.read).length, updates: (Number(box.dataset.updates) || 0) + 1});
 }
 
 function onEvent(msg) {
