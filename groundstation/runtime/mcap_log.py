@@ -27,7 +27,7 @@ import json
 import logging
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -41,7 +41,8 @@ from foxglove.channels import (
     PoseInFrameChannel,
     SceneUpdateChannel,
 )
-from foxglove.websocket import WebSocketServer
+from foxglove.messages import SceneUpdate
+from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
 
 from groundstation.cli_args import ipv4_address, port_number
 from groundstation.errors import InputError
@@ -97,8 +98,9 @@ class FlightMcap:
         self.live_url: str | None = None
         if live is not None:
             try:
-                self.server = foxglove.start_server(name="groundstation", host=live[0],
-                                                    port=live[1], context=context)
+                self.server = foxglove.start_server(
+                    name="groundstation", host=live[0], port=live[1], context=context,
+                    server_listener=_LateViewers(self._resend_scene))
                 self.live_url = f"ws://{live[0]}:{self.server.port}"
             except Exception as exc:  # nothing flew: leave no file behind
                 self._writer.close()
@@ -117,6 +119,10 @@ class FlightMcap:
                                                                 encoding="jsonschema",
                                                                 data=b'{"type": "object"}'))
         self._link: dict[str, foxglove.Channel] = {}
+        # The scene as it stands (the room, the current path, the obstacles): logged once
+        # each when it changes, so it is sent again to a viewer that subscribes later.
+        self._standing: dict[str, SceneUpdate] = {}
+        self._last_ns = 0  # the latest log time, for what is sent again
         self._start_ns = 0
         self._flushed_s = -math.inf
         self._margin_m = 0.0
@@ -216,7 +222,7 @@ class FlightMcap:
             self._start_ns = t_ns = round(float(record.get("unix_time_s", 0.0)) * 1e9)
             self._margin_m = float(record["planner"]["safety_margin_m"])
             self._altitude_m = float(record["scenario"]["mission"]["altitude_m"])
-            self._scene.log(mcap_scene.room_scene(record, t_ns), log_time=t_ns)
+            self._log_scene("room", mcap_scene.room_scene(record, t_ns), t_ns)
         elif kind == "tick" and record.get("estimate") and record["estimate"]["x_m"] is not None:
             e, telemetry = record["estimate"], record.get("telemetry") or {}
             pose, transform = mcap_scene.pose_in_room(
@@ -228,15 +234,42 @@ class FlightMcap:
                                               record["yaw_rad"], t_ns)
             self._truth.log(pose, log_time=t_ns)
         elif kind == "path":
-            self._scene.log(mcap_scene.path_scene(record, self._altitude_m, t_ns), log_time=t_ns)
+            self._log_scene("path", mcap_scene.path_scene(record, self._altitude_m, t_ns), t_ns)
         elif kind == "obstacles":
-            self._scene.log(mcap_scene.obstacles_scene(record, self._margin_m, t_ns),
-                            log_time=t_ns)
+            self._log_scene("obstacles", mcap_scene.obstacles_scene(record, self._margin_m, t_ns),
+                            t_ns)
         elif kind == "event":
             self._events.log(mcap_scene.event_log(record, t_ns), log_time=t_ns)
         # As the flight log has it (non-finite numbers as null), for `replay`.
         self._records.log(line.rstrip(b"\n"), log_time=t_ns)
+        self._last_ns = max(self._last_ns, t_ns)
         self.messages += 1
+
+    def _log_scene(self, part: str, update: SceneUpdate, t_ns: int) -> None:
+        self._standing[part] = update
+        self._scene.log(update, log_time=t_ns)
+
+    def _resend_scene(self, topic: str) -> None:
+        """A live viewer subscribed to `topic` (on the server's thread): the scene as it
+        stands goes out again, to every sink (the same entities by id, so the file's scene
+        and the other viewers' are unchanged)."""
+        if topic != TOPICS["scene"]:
+            return
+        try:
+            for update in list(self._standing.values()):
+                self._scene.log(update, log_time=self._last_ns)
+        except Exception as exc:  # whatever the SDK raises: the viewer misses the scene
+            log.warning("flight.mcap: cannot send the scene to a new viewer: %s", exc)
+
+
+class _LateViewers(ServerListener):
+    """Tells the flight's MCAP side which channel a live viewer subscribed to."""
+
+    def __init__(self, subscribed: Callable[[str], None]) -> None:
+        self._subscribed = subscribed
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self._subscribed(channel.topic)
 
 
 class MirroredLogWriter(FlightLogWriter):
