@@ -186,8 +186,8 @@ def test_an_ardrone_link_s_traffic_gets_channels_of_its_own(tmp_path: Path) -> N
             ("video", json.dumps(dataclasses.asdict(header)).encode(), 3),
             ("at", b"AT*REF=3,290717696\r", 4)]
     mcap = FlightMcap(tmp_path / "flight.mcap")
-    for stream, data, n in sent:
-        mcap.record_link(stream, data, int((UNIX_START_S + n) * 1e9))
+    for name, data, n in sent:
+        mcap.record_link(name, data, int((UNIX_START_S + n) * 1e9))
     mcap.close()
     assert mcap.failure is None
     with (tmp_path / "flight.mcap").open("rb") as stream:
