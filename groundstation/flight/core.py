@@ -86,9 +86,10 @@ from groundstation.flight.tick_io import (
     TickInputs,
     TickOutput,
     TickSnapshot,
+    Tracked,
 )
-from groundstation.flight.traffic import Traffic, TrafficParams
-from groundstation.planning.moving_obstacles import Conflict, MovingParams
+from groundstation.flight.traffic import Traffic
+from groundstation.planning.moving_obstacles import Conflict, predicted_track
 from groundstation.planning.params import PlannerParams
 from groundstation.scenario import Scenario
 from groundstation.types import (
@@ -165,9 +166,9 @@ class FlightCore:
         self.navigator = Navigator(scenario, planner, params.obstacle_map, plan_timer=plan_timer)
         # Other vehicles (heard on the bus) and range tracks: what moves (flight/traffic.py).
         self.peers = PeerTracker()
-        self.traffic = Traffic(vehicle, MovingParams(
-            body_radius_m=control.follower.body_radius_m,
-            safety_margin_m=planner.safety_margin_m), TrafficParams())
+        self.traffic = Traffic(vehicle, params.traffic.moving(control.follower.body_radius_m,
+                                                              planner.safety_margin_m),
+                               params.traffic)
         self._moving: tuple[MovingObstacle, ...] = ()
         self._rejections_told: dict[str, float] = {}  # a rejection's message: last told
         room, margin = scenario.room, params.safety.geofence_margin_m
@@ -949,7 +950,9 @@ class FlightCore:
             fixes=tuple(inputs.fixes), ranges=len(inputs.ranges), estimate=self._estimate,
             path=navigator.path, goal=navigator.goal,
             follower=self.status if self.phase in (Phase.FOLLOW, Phase.HOVER) else None,
-            obstacles=obstacles, moving=self._moving)
+            obstacles=obstacles,
+            moving=tuple(Tracked(o, predicted_track(o, now, self.traffic.moving))
+                         for o in self._moving))
 
 
 def _length_m(waypoints: tuple[tuple[float, float], ...]) -> float:

@@ -1,7 +1,7 @@
 """What the flight core is tuned with: `MissionParams` (`[runtime.mission]`) and
 `FlightParams`, the part of the `[runtime]` tables the core reads.
 
-The core reads only its own tables (mission, estimator, safety, obstacle map); the
+The core reads only its own tables (mission, estimator, safety, obstacle map, traffic); the
 runtime's `RuntimeParams` (`groundstation.runtime.params`, the whole `[runtime]` table with
 the link, bus and log settings) satisfies `FlightParams` as it is, so the TOML layout stays
 one table while the core never sees the bus or the log.
@@ -16,6 +16,7 @@ from groundstation.config import require
 from groundstation.flight.estimator import EstimatorParams
 from groundstation.flight.obstacle_map import ObstacleMapParams
 from groundstation.flight.safety import SafetyParams
+from groundstation.flight.traffic import TrafficParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,3 +66,5 @@ class FlightParams(Protocol):
     def safety(self) -> SafetyParams: ...
     @property
     def obstacle_map(self) -> ObstacleMapParams: ...
+    @property
+    def traffic(self) -> TrafficParams: ...

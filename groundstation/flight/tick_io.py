@@ -26,6 +26,7 @@ from groundstation.flight.obstacle_map import Box
 from groundstation.flight.safety import Verdict
 from groundstation.localization.fix import Fix
 from groundstation.planning.geometry import Point
+from groundstation.planning.moving_obstacles import Track
 from groundstation.types import Command, OperatorCommand, RangeReading, Telemetry
 
 Request = Literal["takeoff", "land", "emergency"]
@@ -97,6 +98,14 @@ class ObstacleUpdate:
 
 
 @dataclass(frozen=True, slots=True)
+class Tracked:
+    """Something that moves, as the planner avoided it this tick, and its prediction."""
+
+    obstacle: MovingObstacle
+    track: Track  # where it is expected over the horizon (`[runtime.traffic]`)
+
+
+@dataclass(frozen=True, slots=True)
 class TickSnapshot:
     """How the flight stood at the end of one tick."""
 
@@ -113,7 +122,7 @@ class TickSnapshot:
     goal: Point
     follower: FollowerStatus | None  # in FOLLOW and HOVER only
     obstacles: ObstacleUpdate | None  # only when the sensed obstacles changed this tick
-    moving: tuple[MovingObstacle, ...] = ()  # peers and range tracks, as predicted from now
+    moving: tuple[Tracked, ...] = ()  # peers and range tracks, as predicted from now
 
     @property
     def t_s(self) -> float:

@@ -40,15 +40,29 @@ SLACK_M = 0.01  # a square shrunk off the start leaves it this far outside its m
 
 @dataclass(frozen=True, slots=True)
 class TrafficParams:
+    """`[runtime.traffic]`: the predictions of what moves, and what the drone does about them."""
+
+    horizon_s: float = 3.0  # predictions are compared with our path this far ahead
+    step_s: float = 0.25  # ... sampled this often
+    k_sigma: float = 2.0  # a prediction's disc grows by k sigma(t)
+    sigma_growth_mps: float = 0.05  # its 1-sigma grows this fast with the prediction's age
+    max_sigma_m: float = 0.25  # ... up to this (a peer silent for ever still lets us pass)
     replan_every_s: float = 1.0  # re-plans around moving obstacles at most this often
     imminent_s: float = 1.5  # a conflict sooner than this and no path clear of it: hold
     deadlock_s: float = 6.0  # holding this long: every peer at its place, a wider detour
     detour_m: float = 0.2
 
     def __post_init__(self) -> None:
-        for key in ("replan_every_s", "imminent_s", "deadlock_s"):
+        for key in ("horizon_s", "step_s", "replan_every_s", "imminent_s", "deadlock_s"):
             require(getattr(self, key) > 0, key, "must be positive")
-        require(self.detour_m >= 0, "detour_m", "must not be negative")
+        for key in ("k_sigma", "sigma_growth_mps", "max_sigma_m", "detour_m"):
+            require(getattr(self, key) >= 0, key, "must not be negative")
+
+    def moving(self, body_radius_m: float, safety_margin_m: float) -> MovingParams:
+        """The predictions' parameters for a drone of `body_radius_m` flying paths planned
+        with `safety_margin_m`."""
+        return MovingParams(self.horizon_s, self.step_s, self.k_sigma, self.sigma_growth_mps,
+                            self.max_sigma_m, body_radius_m, safety_margin_m)
 
 
 class Traffic:

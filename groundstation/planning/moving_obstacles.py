@@ -52,13 +52,16 @@ class MovingLike(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class MovingParams:
-    horizon_s: float = 3.0  # predictions are compared with our path this far ahead
-    step_s: float = 0.25  # ... sampled this often
-    k_sigma: float = 2.0  # the disc grows by k sigma(t)
-    sigma_growth_mps: float = 0.05  # a prediction's 1-sigma grows this fast with its age
-    max_sigma_m: float = 0.25  # ... up to this (a peer silent for ever still lets us pass)
-    body_radius_m: float = 0.2  # ours
-    safety_margin_m: float = 0.25  # the planner's
+    """How predictions are made and compared with our path (the `[runtime.traffic]` table
+    gives the first five, `flight.traffic.TrafficParams.moving`)."""
+
+    horizon_s: float  # predictions are compared with our path this far ahead
+    step_s: float  # ... sampled this often
+    k_sigma: float  # the disc grows by k sigma(t)
+    sigma_growth_mps: float  # a prediction's 1-sigma grows this fast with its age
+    max_sigma_m: float  # ... up to this (a peer silent for ever still lets us pass)
+    body_radius_m: float  # ours
+    safety_margin_m: float  # the planner's
 
     def __post_init__(self) -> None:
         require(self.horizon_s > 0, "horizon_s", "must be positive")
@@ -170,8 +173,11 @@ def swept_discs(obstacle: MovingLike, now_s: float, params: MovingParams, *,
     return tuple(discs)
 
 
-def predicted_track(obstacle: MovingLike, now_s: float, params: MovingParams
-                    ) -> tuple[tuple[float, float, float, float], ...]:
+Track = tuple[tuple[float, float, float, float], ...]
+"""(ahead_s, x_m, y_m, radius_m) over the horizon: a prediction as the bus shows it."""
+
+
+def predicted_track(obstacle: MovingLike, now_s: float, params: MovingParams) -> Track:
     """(ahead_s, x_m, y_m, radius_m) over the horizon from `now_s`: where it will be, its own
     radius grown by k sigma(t) (not by our body or margin), as the bus's `moving` key shows it."""
     return tuple((offset, *predict(obstacle, now_s + offset),

@@ -69,7 +69,6 @@ from groundstation.flight.tick_io import (
 from groundstation.localization.fix import Fix
 from groundstation.localization.localizer import Localizer
 from groundstation.mailbox import Mailbox
-from groundstation.planning.moving_obstacles import MovingParams, predicted_track
 from groundstation.planning.params import PlannerParams
 from groundstation.ports import Bus, Clock, CommandInbox, DroneLink, PeerInbox, VisionSink
 from groundstation.runtime.flight_log import FlightLogWriter
@@ -208,8 +207,6 @@ class FlightRuntime:
         self._history: deque[Telemetry] = deque(maxlen=TELEMETRY_HISTORY)
         self._inbox: CommandInbox | None = None
         self._peers: PeerInbox | None = None  # the other vehicles' states, from the bus
-        # the bus's `moving` key: the predictions drawn as the core's defaults make them
-        self._moving_params = MovingParams()
         self._moving_shown = False  # the last `moving` published had something in it
         self._action: asyncio.Task[None] | None = None
         self._results: list[ActionResult] = []
@@ -470,8 +467,7 @@ class FlightRuntime:
         if tick.moving or self._moving_shown:  # and once empty when nothing is left
             self._publish("moving", schema.moving_payload(
                 vehicle=self.params.vehicle, time_s=tick.t_s, now_s=tick.now_s,
-                tracked=[(o, predicted_track(o, tick.now_s, self._moving_params))
-                         for o in tick.moving]))
+                tracked=[(t.obstacle, t.track) for t in tick.moving]))
             self._moving_shown = bool(tick.moving)
 
     def _pass_on(self, inputs: TickInputs) -> None:

@@ -4,7 +4,8 @@ The field defaults here ARE the documented defaults (a test keeps configs/defaul
 step). A `--config FILE` and then a scenario's own `[runtime]` table override them key by
 key. The control tick runs at `[control] loop_rate_hz`, the rate the PDs of eq. (8) are
 discretised at: one number, so the two can never disagree. The flight core reads only the
-`mission`, `estimator`, `safety` and `obstacle_map` sub-tables (`flight.params.FlightParams`).
+`mission`, `estimator`, `safety`, `obstacle_map` and `traffic` sub-tables
+(`flight.params.FlightParams`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from groundstation.flight.estimator import EstimatorParams
 from groundstation.flight.obstacle_map import ObstacleMapParams
 from groundstation.flight.params import MissionParams
 from groundstation.flight.safety import SafetyParams
+from groundstation.flight.traffic import TrafficParams
 from groundstation.runtime.tick_schedule import TickMode
 
 
@@ -57,6 +59,7 @@ class RuntimeParams:
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
     obstacle_map: ObstacleMapParams = field(default_factory=ObstacleMapParams)
+    traffic: TrafficParams = field(default_factory=TrafficParams)
     zenoh: BusParams = field(default_factory=BusParams)
     log: LogParams = LogParams()
 

@@ -148,7 +148,7 @@ def tick_record(out: TickOutput) -> dict[str, Any]:
         "request": out.request,
         "moving": [{"key": m.key, "x_m": m.x_m, "y_m": m.y_m, "vx_mps": m.vx_mps,
                     "vy_mps": m.vy_mps, "radius_m": m.radius_m, "sigma_m": m.sigma_m,
-                    "seen_t_s": m.seen_s - start} for m in tick.moving],
+                    "seen_t_s": m.seen_s - start} for m in (t.obstacle for t in tick.moving)],
     }
 
 

@@ -5,17 +5,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 from groundstation.control.params import ControlParams
 from groundstation.control.plant import PlantParams
+from groundstation.errors import ConfigError
 from groundstation.flight.core import FlightCore
+from groundstation.flight.moving import PeerObservation
 from groundstation.flight.params import MissionParams
 from groundstation.flight.tick_io import ActionResult, FixReport, Phase, TickInputs, TickOutput
 from groundstation.localization.fix import Fix
 from groundstation.runtime.params import RuntimeParams
+from groundstation.runtime.setup import load_setup
 from groundstation.scenario import Scenario, load_scenario
 from groundstation.types import (
     Command,
@@ -219,3 +223,30 @@ def test_a_vehicle_that_lands_by_itself_ends_the_mission() -> None:
     assert (m.phase, m.outcome) == (Phase.LANDING, "vehicle_failsafe")
     out = step(m, t + 2 * TICK_S, flying=False)
     assert out.done and m.phase is Phase.LANDED
+
+
+def test_the_traffic_table_sets_the_predictions_each_snapshot_hands_out(tmp_path: Path) -> None:
+    """A scenario's `[runtime.traffic]` reaches the core: a peer heard on the bus is handed
+    out with its prediction over that horizon, at that step, for the bus's `moving` key."""
+    path = tmp_path / "room.toml"
+    path.write_text((CONFIGS / "fig14_room.toml").read_text()
+                    + "\n[runtime.traffic]\nhorizon_s = 1.0\nstep_s = 0.5\n")
+    setup = load_setup(path)
+    assert (setup.runtime.traffic.horizon_s, setup.runtime.traffic.step_s) == (1.0, 0.5)
+    core = FlightCore(setup.scenario, setup.runtime, ControlParams(), PlantParams(),
+                      setup.scenario.planner, start_s=100.0)
+    peer = PeerObservation("bravo", 100.0, "follow", 2.0, 1.0, 0.3, 0.0, 0.25, 0.05)
+    out = core.step(TickInputs(now_s=100.0, telemetry=[sample(100.0)], fixes=[fix_at(100.0)],
+                               frames_received=10, peers=[peer]))
+    (tracked,) = out.snapshot.moving
+    assert tracked.obstacle.key == "peer:bravo"
+    assert [ahead_s for ahead_s, *_ in tracked.track] == [0.0, 0.5, 1.0]
+    assert [round(x_m, 6) for _, x_m, _, _ in tracked.track] == [2.0, 2.15, 2.3]
+
+
+def test_bad_traffic_settings_are_refused_by_name(tmp_path: Path) -> None:
+    path = tmp_path / "room.toml"
+    path.write_text((CONFIGS / "fig14_room.toml").read_text()
+                    + "\n[runtime.traffic]\nhorizon_s = -1.0\n")
+    with pytest.raises(ConfigError, match=r"\[runtime\.traffic\] horizon_s: must be positive"):
+        load_setup(path)

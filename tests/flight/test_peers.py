@@ -7,7 +7,6 @@ import pytest
 from groundstation.flight.moving import MovingObstacle, PeerObservation
 from groundstation.flight.peers import PeerTracker
 from groundstation.flight.traffic import Traffic, TrafficParams
-from groundstation.planning.moving_obstacles import MovingParams
 
 
 def seen(vehicle: str, t: float, x: float, *, phase: str = "follow", vx: float = 0.3,
@@ -45,21 +44,21 @@ def peer(name: str, x: float, vx: float) -> MovingObstacle:
 
 
 TRAFFIC = TrafficParams(replan_every_s=1.0, imminent_s=1.5, deadlock_s=6.0, detour_m=0.2)
+MOVING = TRAFFIC.moving(body_radius_m=0.2, safety_margin_m=0.25)
 
 
 def test_the_vehicle_with_the_way_avoids_the_other_only_where_it_is() -> None:
-    moving = MovingParams()
-    alpha, bravo = Traffic("alpha", moving, TRAFFIC), Traffic("bravo", moving, TRAFFIC)
+    alpha, bravo = Traffic("alpha", MOVING, TRAFFIC), Traffic("bravo", MOVING, TRAFFIC)
     towards = peer("bravo", 2.0, -0.3)
     assert alpha.as_treated(towards).vx_mps == 0.0  # alpha has the way over bravo
     assert bravo.as_treated(peer("alpha", 2.0, -0.3)).vx_mps == -0.3
     far = (-5.0, -5.0)
     assert len(alpha.boxes([towards], 10.0, far, far)) == 1
-    assert len(bravo.boxes([peer("alpha", 2.0, -0.3)], 10.0, far, far)) == len(moving.offsets_s)
+    assert len(bravo.boxes([peer("alpha", 2.0, -0.3)], 10.0, far, far)) == len(MOVING.offsets_s)
 
 
 def test_a_disc_over_the_goal_is_left_out_one_over_the_start_shrunk() -> None:
-    traffic = Traffic("bravo", MovingParams(), TRAFFIC)
+    traffic = Traffic("bravo", MOVING, TRAFFIC)
     alpha = peer("alpha", 2.0, 0.0)
     start, goal = (0.5, 1.0), (3.3, 3.3)
     (box,) = traffic.boxes([alpha], 10.0, start, goal)
@@ -74,7 +73,7 @@ def test_a_disc_over_the_goal_is_left_out_one_over_the_start_shrunk() -> None:
 
 
 def test_a_deadlock_counts_every_peer_at_its_place_and_widens_it() -> None:
-    traffic = Traffic("bravo", MovingParams(), TRAFFIC)
+    traffic = Traffic("bravo", MOVING, TRAFFIC)
     start, goal = (0.5, 1.0), (3.3, 3.3)
     (box,) = traffic.boxes([peer("alpha", 2.0, 0.0)], 10.0, start, goal)
     traffic.held_s = 0.0
@@ -84,7 +83,7 @@ def test_a_deadlock_counts_every_peer_at_its_place_and_widens_it() -> None:
 
 
 def test_a_conflict_sooner_than_imminent_holds() -> None:
-    traffic = Traffic("bravo", MovingParams(), TRAFFIC)
+    traffic = Traffic("bravo", MOVING, TRAFFIC)
     conflict = traffic.conflict(((0.0, 1.0), (3.0, 1.0)), 0.3, [peer("alpha", 1.0, -0.3)],
                                 10.0)
     assert conflict is not None and traffic.imminent(conflict)

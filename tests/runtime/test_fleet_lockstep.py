@@ -114,7 +114,7 @@ def test_a_peer_that_falls_silent_is_avoided_at_its_last_known_place(tmp_path: P
 
     def watch(name: str, view: TickView) -> None:
         estimate, snapshot = view.snapshot.estimate, view.snapshot
-        bravo = [m for m in snapshot.moving if m.key == "peer:bravo"]
+        bravo = [t.obstacle for t in snapshot.moving if t.obstacle.key == "peer:bravo"]
         if name == "alpha" and estimate is not None and bravo:
             seen.append((snapshot.now_s, estimate.x_m, estimate.y_m, bravo[0]))
 

@@ -3,7 +3,9 @@ its file, table and key, and a config file and a scenario layer key by key."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -20,7 +22,13 @@ def test_default_toml_holds_the_runtime_defaults(configs_dir: Path) -> None:
     document = read_toml(configs_dir / "default.toml")
     params = build(RuntimeParams, document["runtime"], source="default.toml", where="runtime")
     assert params == RuntimeParams()
-    assert set(document["runtime"]) == set(RuntimeParams.__dataclass_fields__)
+    # Every key of every table and sub-table is written out, so the file documents them all.
+    tables: list[tuple[str, dict[str, Any], Any]] = [("runtime", document["runtime"], params)]
+    while tables:
+        where, table, value = tables.pop()
+        assert set(table) == {f.name for f in dataclasses.fields(value)}, where
+        tables += [(f"{where}.{name}", table[name], getattr(value, name))
+                   for name in table if dataclasses.is_dataclass(getattr(value, name))]
 
 
 def test_a_bad_value_names_the_file_table_and_key(tmp_path: Path) -> None:
