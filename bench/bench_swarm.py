@@ -11,6 +11,10 @@ over all: the share of vehicles that reached their goal, collisions between vehi
 obstacles (the emulator's truth; the goal is 0), the mean time to goal of those that reached
 it together against the same vehicles alone, the least separation of two vehicles, and the
 CPU per vehicle (process CPU seconds over the vehicles, per simulated second flown).
+
+`--truth-fed` gives each ground station fixes from its vehicle's true pose instead of
+reading the floor's tiles: the planning and traffic figures without the localization's cost
+(most of a seed's time), so that 20 seeds fit in a sitting; the default reads the tiles.
 """
 
 from __future__ import annotations
@@ -23,14 +27,17 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from groundstation.errors import ConfigError
+from groundstation.localization.fix import Fix
 from groundstation.ports import JsonObject
 from groundstation.runtime.fleet_flight import fly_fleet
+from groundstation.runtime.flight_loop import Localize
 from groundstation.runtime.memory_bus import MemoryBus
 from groundstation.runtime.setup import load_setup
 from sim_bridge.config import sim_config_from_scenario
@@ -101,12 +108,27 @@ class Deaf(MemoryBus):
         del key, payload
 
 
-async def _fly(path: Path, *, alone: bool) -> dict[str, Any]:
+def _truth_fed(fleet: LockstepFleet) -> Callable[[str], Localize]:
+    """Each vehicle's fixes from its true pose, whatever the frame shows (it is not read,
+    so not rendered either)."""
+    drones = dict(zip(fleet.links, fleet.fleet.drones, strict=True))  # in `[[vehicles]]` order
+
+    def localize_for(name: str) -> Localize:
+        def truth(frame: object, telemetry: object) -> Fix:
+            del frame, telemetry
+            pose = drones[name].pose
+            return Fix(pose.x_m, pose.y_m, pose.yaw_rad, pose.z_m, 1.0, ((0, 0),))
+        return truth
+    return localize_for
+
+
+async def _fly(path: Path, *, alone: bool, truth_fed: bool) -> dict[str, Any]:
     setup = load_setup(path)
     began = time.process_time()
     async with LockstepFleet(setup.scenario, sim_config_from_scenario(setup.scenario)) as fleet:
         bus = Deaf(fleet.clock.now_s) if alone else None
-        flights = await fly_fleet(setup, fleet, bus=bus)
+        flights = await fly_fleet(setup, fleet, bus=bus,
+                                  localize_for=_truth_fed(fleet) if truth_fed else None)
     cpu_s = time.process_time() - began
     score = fleet.score()
     return {"arrived": {f.name: f.arrived_t_s for f in flights if f.core.reached},
@@ -114,13 +136,13 @@ async def _fly(path: Path, *, alone: bool) -> dict[str, Any]:
             "cpu_per_vehicle": cpu_s / len(flights) / max(score["sim_time_s"], 1e-9)}
 
 
-def one_seed(seed: int, vehicles: int) -> dict[str, Any]:
+def one_seed(seed: int, vehicles: int, *, truth_fed: bool) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as folder:
         runs = {}
         for alone in (False, True):
             path = Path(folder) / f"swarm_{seed}_{alone}.toml"
             path.write_text(scenario_text(seed, vehicles, ghosts=alone))
-            runs[alone] = asyncio.run(_fly(path, alone=alone))
+            runs[alone] = asyncio.run(_fly(path, alone=alone, truth_fed=truth_fed))
     together, alone_run = runs[False], runs[True]
     both = [n for n in together["arrived"] if n in alone_run["arrived"]]
     score = together["score"]
@@ -149,11 +171,13 @@ def main() -> int:
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--vehicles", type=int, default=10)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--truth-fed", action="store_true",
+                        help="fixes from the true poses instead of the tiles (see above)")
     args = parser.parse_args()
     rows = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         try:
-            row = one_seed(seed, args.vehicles)
+            row = one_seed(seed, args.vehicles, truth_fed=args.truth_fed)
         except ConfigError as exc:  # a drawn room the scenario checks refuse
             print(f"seed {seed}: skipped ({exc})", file=sys.stderr)
             continue

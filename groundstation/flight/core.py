@@ -546,6 +546,10 @@ class FlightCore:
         if self.phase is Phase.FOLLOW and not self._recovering and self._pending is None \
                 and self._mismatch_s is None and self.experiment is None:
             self._give_way(now)
+        if not self._recovering and self._pending is None and self.experiment is None and (
+                self.phase in (Phase.HOVER, Phase.NO_PATH)
+                or (self.phase is Phase.FOLLOW and self.traffic.held_s is not None)):
+            self._step_aside(now)
         verdict = self._assess(now, estimate)
         if verdict.action is Action.LAND:
             self._land(now, "failsafe_" + verdict.reasons[0])
@@ -821,6 +825,26 @@ class FlightCore:
             self._plan(now, "traffic")
         elif traffic.imminent(conflict):
             self._hold_for(now, conflict)
+
+    def _step_aside(self, now: float) -> None:
+        """Standing still (held for traffic, hovering, no path) with a prediction coming at
+        the drone: hold a place out of its way instead (flight/traffic.py), at most once
+        every `replan_every_s`."""
+        estimate = self._estimate
+        if not self._moving or estimate is None or not estimate.fresh \
+                or not self.traffic.may_step(now):
+            return
+        at = (estimate.x_m, estimate.y_m)
+        place = self.traffic.step_aside(at, self.params.mission.cruise_speed_mps, self._moving,
+                                        now, self.navigator.segment_free)
+        if place is None:
+            return
+        self.traffic.stepped_s = now
+        self._hold(place)
+        if self.supervisor is not None:
+            self.supervisor.reset_progress()  # held by design: no lack of progress
+        self._event(now, "peer", f"stepping aside to ({place[0]:.2f}, {place[1]:.2f}) out of "
+                    "the way of what moves", {"x_m": place[0], "y_m": place[1]})
 
     def _conflict(self, now: float, waypoints: tuple[tuple[float, float], ...] | None = None,
                   ) -> Conflict | None:

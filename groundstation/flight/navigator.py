@@ -247,6 +247,10 @@ class Navigator:
             points, extra_m=body_radius_m - self.planner.safety_margin_m)
         return clearance
 
+    def segment_free(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """Whether the straight flight a-b stays outside every safety region."""
+        return bool(self._workspace().segments_clear(np.array([a]), np.array([b]))[0])
+
     def free(self, x_m: float, y_m: float) -> bool:
         """Whether (x_m, y_m) is outside every safety region (a path may start there)."""
         return bool(self._workspace().clearance(np.array([[x_m, y_m]]))[0] >= 0.0)

@@ -13,12 +13,19 @@ the other yields: it avoids the prioritised one's whole predicted corridor (alon
 published path), and holds when it cannot. A range track always counts with its prediction.
 Deadlocks: a drone that has held for `deadlock_s` re-plans with every peer at its place and
 a wider detour (`detour_m`), so two vehicles never wait for each other for ever.
+
+Stepping aside: a drone standing still (held for traffic, hovering on its goal, without a
+path) that a range track's prediction comes at moves out of its way (`step_aside`): to the
+point around it, `STEP_ASIDE_M` away in one of `STEP_ASIDE_DIRECTIONS` directions and
+reachable in free space, that keeps farthest from every prediction over twice the horizon
+(a place just ahead of what comes is no way out). Nobody else moves for a drone that holds:
+a person walking across the room does not see it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 from groundstation.config import require
@@ -32,10 +39,14 @@ from groundstation.planning.moving_obstacles import (
     first_conflict,
     flown,
     has_way,
+    least_slack_m,
     swept_discs,
 )
 
 SLACK_M = 0.01  # a square shrunk off the start leaves it this far outside its margin
+STEP_ASIDE_M = (0.4, 0.8)  # how far a drone standing in the way of a prediction may step
+STEP_ASIDE_DIRECTIONS = 16
+STEP_GAIN_M = 0.05  # a place to step to must keep this much farther away than staying
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,6 +85,7 @@ class Traffic:
         self.params = params
         self.held_s: float | None = None  # holding for a conflict since then
         self.planned_s = -math.inf  # the last re-plan around moving obstacles
+        self.stepped_s = -math.inf  # the last step aside
 
     def as_treated(self, obstacle: MovingObstacle) -> MovingObstacle:
         """A peer we have the way over counts only where it is now; anything else with its
@@ -118,8 +130,42 @@ class Traffic:
                     found.append(Box(x - half, y - half, 2 * half, 2 * half))
         return tuple(found)
 
+    def step_aside(self, at: Point, speed_mps: float, obstacles: Sequence[MovingObstacle],
+                   now_s: float, free: Callable[[Point, Point], bool]) -> Point | None:
+        """Where a drone standing at `at` steps to, flying at `speed_mps`, when staying there
+        meets the prediction of something that is not a vehicle (as `conflict` judges it;
+        vehicles give way by the rules above): of the places around it that
+        `free(at, place)` lets it fly to, the one whose worst slack over the horizon from
+        everything that moves (`least_slack_m`, flown there, then held, over twice the
+        horizon) is the best, if that
+        beats staying by `STEP_GAIN_M`; None when staying is clear or no place beats it."""
+        treated = [self.as_treated(o) for o in obstacles]
+        staying = [at] * len(self.moving.offsets_s)
+        unseeing = [o for o in treated if peer_name(o.key) is None]
+        if first_conflict(staying, now_s, unseeing, self.moving) is None:
+            return None
+        # Judged over twice the horizon: a place just ahead of what comes is no way out.
+        longer = replace(self.moving, horizon_s=2.0 * self.moving.horizon_s)
+        best = None
+        best_slack = least_slack_m([at] * len(longer.offsets_s), now_s, treated,
+                                   longer) + STEP_GAIN_M
+        for distance_m in STEP_ASIDE_M:
+            for k in range(STEP_ASIDE_DIRECTIONS):
+                angle = 2.0 * math.pi * k / STEP_ASIDE_DIRECTIONS
+                place = (at[0] + distance_m * math.cos(angle), at[1] + distance_m * math.sin(angle))
+                if not free(at, place):
+                    continue
+                slack = least_slack_m(flown((at, place), speed_mps, longer), now_s, treated,
+                                      longer)
+                if slack > best_slack:
+                    best, best_slack = place, slack
+        return best
+
     def may_plan(self, now_s: float) -> bool:
         return now_s - self.planned_s >= self.params.replan_every_s
+
+    def may_step(self, now_s: float) -> bool:
+        return now_s - self.stepped_s >= self.params.replan_every_s
 
     def imminent(self, conflict: Conflict | None) -> bool:
         return conflict is not None and conflict.in_s < self.params.imminent_s

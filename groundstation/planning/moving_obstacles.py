@@ -149,6 +149,21 @@ def first_conflict(ours: Sequence[Point], now_s: float, obstacles: Sequence[Movi
     return found
 
 
+def least_slack_m(ours: Sequence[Point], now_s: float, obstacles: Sequence[MovingLike],
+                  params: MovingParams) -> float:
+    """How much farther than `first_conflict` needs our centre (`ours`, at each of
+    `params.offsets_s` from `now_s`) stays from the predictions at worst over the horizon:
+    negative where it comes too close; infinite with nothing to stay away from."""
+    least = math.inf
+    for obstacle in obstacles:
+        for offset, (x, y) in zip(params.offsets_s, ours, strict=True):
+            t = now_s + offset
+            px, py = predict(obstacle, t)
+            needed = disc_reach_m(obstacle, t, params) + params.safety_margin_m
+            least = min(least, math.hypot(px - x, py - y) - needed)
+    return least
+
+
 def flown(waypoints: Sequence[Point], speed_mps: float, params: MovingParams) -> list[Point]:
     """Our centre at each of `params.offsets_s` along `waypoints` (from where we are) at
     `speed_mps`: where we will be if we fly on."""

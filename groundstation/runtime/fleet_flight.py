@@ -21,7 +21,7 @@ from groundstation.flight.core import FlightCore
 from groundstation.flight.tick_io import Phase
 from groundstation.ports import Clock, DroneLink
 from groundstation.runtime.flight_log import FlightLogWriter
-from groundstation.runtime.flight_loop import FlightRuntime, TickView, tile_localizer
+from groundstation.runtime.flight_loop import FlightRuntime, Localize, TickView, tile_localizer
 from groundstation.runtime.memory_bus import MemoryBus
 from groundstation.runtime.setup import FlightSetup
 
@@ -53,9 +53,12 @@ class VehicleFlight:
 
 async def fly_fleet(setup: FlightSetup, emulator: FleetEmulator, *, out: Path | None = None,
                     on_tick: Callable[[str, TickView], None] | None = None,
-                    bus: MemoryBus | None = None) -> list[VehicleFlight]:
+                    bus: MemoryBus | None = None,
+                    localize_for: Callable[[str], Localize] | None = None,
+                    ) -> list[VehicleFlight]:
     """Fly every vehicle of `setup.scenario` to its mission's end, on `bus` (by default a
-    new `MemoryBus`); logs in `out`/<name>/; `on_tick` sees each vehicle's ticks."""
+    new `MemoryBus`); logs in `out`/<name>/; `on_tick` sees each vehicle's ticks;
+    `localize_for(name)` localizes that vehicle's frames (by default the floor's tiles)."""
     scenario = setup.scenario
     bus = bus if bus is not None else MemoryBus(emulator.clock.now_s)
     arrived: dict[str, float] = {}
@@ -78,7 +81,8 @@ async def fly_fleet(setup: FlightSetup, emulator: FleetEmulator, *, out: Path | 
             writers.append(writer)
         runtimes.append(FlightRuntime(
             scenario.for_vehicle(spec), link=emulator.links[spec.name], clock=emulator.clock,
-            localize=tile_localizer(setup.localizer()),
+            localize=(tile_localizer(setup.localizer()) if localize_for is None
+                      else localize_for(spec.name)),
             params=dataclasses.replace(setup.runtime, vehicle=spec.name),
             control=setup.control, plant=setup.plant, planner=setup.planner, bus=bus,
             log_writer=writer, inline_localization=True, on_tick=watch(spec.name),

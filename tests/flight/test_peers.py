@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import pytest
 
 from groundstation.flight.moving import MovingObstacle, PeerObservation
 from groundstation.flight.peers import PeerTracker
 from groundstation.flight.traffic import Traffic, TrafficParams
+from groundstation.planning.geometry import Point
+from groundstation.planning.moving_obstacles import flown, least_slack_m
 
 
 def seen(vehicle: str, t: float, x: float, *, phase: str = "follow", vx: float = 0.3,
@@ -91,3 +95,32 @@ def test_a_conflict_sooner_than_imminent_holds() -> None:
     assert traffic.may_plan(10.0)
     traffic.planned_s = 9.5
     assert not traffic.may_plan(10.0)
+
+
+def track(x: float, y: float, vx: float, vy: float = 0.0) -> MovingObstacle:
+    return MovingObstacle("track:1", x, y, vx, vy, 0.15, 0.05, 10.0)
+
+
+def test_a_drone_standing_in_a_track_s_way_steps_aside_into_free_room() -> None:
+    traffic = Traffic("alpha", MOVING, TRAFFIC)
+    at = (2.0, 1.0)
+    coming = track(1.0, 1.0, 0.3)  # walking at it along y = 1 m: there in about 3 s
+    anywhere: Callable[[Point, Point], bool] = lambda a, b: True  # noqa: E731
+    place = traffic.step_aside(at, 0.3, [coming], 10.0, anywhere)
+    assert place is not None and abs(place[1] - 1.0) >= 0.35  # off its line, not along it
+    flown_there = flown((at, place), 0.3, MOVING)
+    assert least_slack_m(flown_there, 10.0, [coming], MOVING) > least_slack_m(
+        [at] * len(MOVING.offsets_s), 10.0, [coming], MOVING)
+    # Only where `free` allows: with the side below a wall, it steps up.
+    above = traffic.step_aside(at, 0.3, [coming], 10.0, lambda a, b: b[1] >= a[1])
+    assert above is not None and above[1] > 1.3
+    # Nothing coming at it, or nowhere to go: it stays.
+    assert traffic.step_aside(at, 0.3, [track(1.0, 3.0, 0.3)], 10.0, anywhere) is None
+    assert traffic.step_aside(at, 0.3, [coming], 10.0, lambda a, b: False) is None
+
+
+def test_a_vehicle_coming_makes_no_one_step_aside() -> None:
+    """Vehicles give way by the right-of-way rule; stepping aside is for what cannot see."""
+    traffic = Traffic("bravo", MOVING, TRAFFIC)
+    assert traffic.step_aside((2.0, 1.0), 0.3, [peer("alpha", 1.0, 0.3)], 10.0,
+                              lambda a, b: True) is None

@@ -57,3 +57,28 @@ async def test_a_box_walking_across_the_path_is_avoided(tmp_path: Path,
     png = tmp_path / "walking_box.png"
     save_flight_png(png, flown.records)
     assert png.stat().st_size > 10_000
+
+
+@pytest.mark.realtime
+async def test_a_drone_hovering_on_its_goal_steps_aside_from_a_box_walking_at_it(
+        tmp_path: Path) -> None:
+    """The drone hovers 10 s on its goal, and a box walks along its line straight at it:
+    nobody else moves for it, so it steps out of the box's way (flight/traffic.py) instead
+    of being hit, as it was before it could."""
+    text = SCENARIO.read_text()
+    for old, new in (("goal = [3.0, 1.75]", "goal = [1.9, 1.75]"),
+                     ("path = [[1.9, 0.35], [1.9, 3.15]]", "path = [[3.3, 1.75], [0.2, 1.75]]"),
+                     ("start_s = 3.0\n", "start_s = 9.5\n")):  # the drone hovers from 9.1 s
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "box_at_the_goal.toml"
+    path.write_text(text + "\n[runtime.mission]\narrival_hover_s = 10.0\n")
+    flown = await fly_lockstep(tmp_path, path)
+    score = flown.emulator.sim.score()
+    assert score["reached_goal"] and score["collisions"] == 0, score
+    stepped = [r for r in flown.records if r["kind"] == "event"
+               and r["message"].startswith("stepping aside")]
+    assert stepped, "the drone never stepped aside"
+    # Out of the box's line: where it went is off y = 1.75 m by more than both half-widths.
+    last = stepped[-1]["details"]
+    assert abs(last["y_m"] - 1.75) > 0.2 + 0.2
