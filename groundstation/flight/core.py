@@ -836,7 +836,7 @@ class FlightCore:
             return
         at = (estimate.x_m, estimate.y_m)
         place = self.traffic.step_aside(at, self.params.mission.cruise_speed_mps, self._moving,
-                                        now, self.navigator.segment_free)
+                                        now, self.navigator.segment_check())
         if place is None:
             return
         self.traffic.stepped_s = now

@@ -247,9 +247,16 @@ class Navigator:
             points, extra_m=body_radius_m - self.planner.safety_margin_m)
         return clearance
 
-    def segment_free(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
-        """Whether the straight flight a-b stays outside every safety region."""
-        return bool(self._workspace().segments_clear(np.array([a]), np.array([b]))[0])
+    def segment_check(self) -> Callable[[Point, Point], bool]:
+        """Whether a straight flight a-b stays outside every safety region, for many
+        segments against the map as it is now (its workspace built at the first call, once)."""
+        built: list[Workspace] = []
+
+        def free(a: Point, b: Point) -> bool:
+            if not built:
+                built.append(self._workspace())
+            return bool(built[0].segments_clear(np.array([a]), np.array([b]))[0])
+        return free
 
     def free(self, x_m: float, y_m: float) -> bool:
         """Whether (x_m, y_m) is outside every safety region (a path may start there)."""
