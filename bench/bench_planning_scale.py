@@ -1,14 +1,16 @@
 """Planning in big rooms (issue 18): outcome, first plan, each re-plan, path length, memory.
 
-    python bench/bench_planning_scale.py [--sizes 3.5 7 14 28 56] [--seeds 5] [--before DIR]
+    python bench/bench_planning_scale.py [--sizes 3.5 7 14 28 56] [--seeds 5] [--repeat 3]
+                                         [--before DIR]
 
 Seeded random rooms (`tests/planning/random_rooms.py`: boxes 0.3-0.8 m, >= 0.7 m apart, 20 %
 unknown, start and goal in opposite corners, the default 0.25 m margin) are flown as
 `groundstation plan` does (`navigate`, mpfm+global). Each plan of the run is then timed on
 its own: the first over the initially known boxes, each re-plan from where it started over
 the boxes known by then, repairing the plan it replaced (`plan_path(previous=...)`) when the
-planner measured can. Memory is the tracemalloc peak of the first plan (traced in a
-second, untimed call: tracing slows every allocation).
+planner measured can; each time is the best of `--repeat` calls, so that a moment of load
+from elsewhere is not taken for the planner's cost. Memory is the tracemalloc peak of the
+first plan (traced in a second, untimed call: tracing slows every allocation).
 
 "before" is the planner of commit `--before-rev` (default 733a6f1, the last before issue 18's
 changes), measured in the same run: `git archive REV groundstation` unpacked into a temporary
@@ -33,9 +35,10 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def measure(side_m: float, seed: int) -> dict[str, Any]:
-    """One random room flown and each of its plans timed (imports the planner on sys.path)."""
-    from bench.timing import timed
+def measure(side_m: float, seed: int, repeat: int) -> dict[str, Any]:
+    """One random room flown and each of its plans timed, the best of `repeat` calls each
+    (imports the planner on sys.path)."""
+    from bench.timing import best_s
     from groundstation.planning.params import PlannerParams
     from groundstation.planning.planner import plan_path
     from groundstation.planning.replanning import navigate
@@ -43,9 +46,11 @@ def measure(side_m: float, seed: int) -> dict[str, Any]:
 
     rr = random_room(side_m, seed)
     params = PlannerParams()
-    navigation, _ = timed(lambda: navigate(rr.room, rr.known, rr.unknown, rr.start, rr.goal,
-                                           params, SENSING_RANGE_M))
-    first, first_s = timed(lambda: plan_path(rr.room, rr.known, rr.start, rr.goal, params))
+    navigation = navigate(rr.room, rr.known, rr.unknown, rr.start, rr.goal, params,
+                          SENSING_RANGE_M)
+    first = plan_path(rr.room, rr.known, rr.start, rr.goal, params)
+    [first_s] = best_s([partial(plan_path, rr.room, rr.known, rr.start, rr.goal, params)],
+                       repeat)
     tracemalloc.start()
     plan_path(rr.room, rr.known, rr.start, rr.goal, params)
     peak_mb = tracemalloc.get_traced_memory()[1] / 1e6
@@ -60,8 +65,8 @@ def measure(side_m: float, seed: int) -> dict[str, Any]:
         seen = [o for o in rr.unknown
                 if min(o.distance_m(p) for p in navigation.path[:index + 1]) <= SENSING_RANGE_M]
         extra = {"previous": navigation.plans[k]} if repairs else {}
-        _, replan_s = timed(partial(plan_path, rr.room, [*rr.known, *seen], point, rr.goal,
-                                    params, **extra))
+        [replan_s] = best_s([partial(plan_path, rr.room, [*rr.known, *seen], point, rr.goal,
+                                     params, **extra)], repeat)
         replan_ms.append(1e3 * replan_s)
     return {"side_m": side_m, "seed": seed, "obstacles": len(rr.known) + len(rr.unknown),
             "outcome": navigation.outcome, "first_outcome": first.outcome,
@@ -69,10 +74,10 @@ def measure(side_m: float, seed: int) -> dict[str, Any]:
             "length_m": navigation.path_length_m, "peak_mb": peak_mb}
 
 
-def run_side(tree: Path, sizes: list[float], seeds: int) -> list[dict[str, Any]]:
+def run_side(tree: Path, sizes: list[float], seeds: int, repeat: int) -> list[dict[str, Any]]:
     """`measure` over the rooms, in a subprocess whose planner is the one under `tree`."""
     command = [sys.executable, __file__, "--worker", str(tree), "--seeds", str(seeds),
-               "--sizes", *map(str, sizes)]
+               "--repeat", str(repeat), "--sizes", *map(str, sizes)]
     done = subprocess.run(command, check=True, capture_output=True, text=True, cwd=tree)
     rows: list[dict[str, Any]] = json.loads(done.stdout)
     return rows
@@ -129,6 +134,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=float, nargs="+", default=[3.5, 7.0, 14.0, 28.0, 56.0])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=3, help="calls per timed plan (best)")
     parser.add_argument("--before", type=Path, help="tree with the planner to compare against")
     parser.add_argument("--before-rev", default="733a6f1", help="commit to compare against")
     parser.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
@@ -138,14 +144,15 @@ def main() -> None:
     args = parser.parse_args()
     if args.worker:
         sys.path.insert(0, str(args.worker))
-        print(json.dumps([measure(s, seed) for s in args.sizes for seed in range(args.seeds)]))
+        print(json.dumps([measure(s, seed, args.repeat) for s in args.sizes
+                          for seed in range(args.seeds)]))
         return
-    after = [] if args.only_before else run_side(ROOT, args.sizes, args.seeds)
+    after = [] if args.only_before else run_side(ROOT, args.sizes, args.seeds, args.repeat)
     before: list[dict[str, Any]] = []
     if not args.only_after:
         with tempfile.TemporaryDirectory() as scratch:
             tree = args.before or revision_tree(args.before_rev, Path(scratch))
-            before = run_side(tree, args.sizes, args.seeds)
+            before = run_side(tree, args.sizes, args.seeds, args.repeat)
     report(before, after)
 
 

@@ -228,12 +228,12 @@ def corridor_of(coarse: GridSearch, fine_shape: tuple[int, int], cells: int
     near[coarse.chain[1:-1]] = True
     near = binary_dilation(near.reshape(coarse.searched.shape), np.ones((3, 3), dtype=bool),
                            iterations=cells)
-    # Each fine node takes the mark of the coarse node nearest to it.
-    i = np.minimum(np.rint(np.arange(fine_shape[0]) / COARSE_FACTOR).astype(np.intp),
-                   near.shape[0] - 1)
-    j = np.minimum(np.rint(np.arange(fine_shape[1]) / COARSE_FACTOR).astype(np.intp),
-                   near.shape[1] - 1)
-    corridor: npt.NDArray[np.bool_] = near[np.ix_(i, j)]
+    # Each fine node takes the mark of the coarse node nearest to it: as the nearest coarse
+    # index never falls along an axis, each coarse row (column) is repeated over its run.
+    runs = [np.bincount(np.minimum(np.rint(np.arange(n) / COARSE_FACTOR).astype(np.intp),
+                                   m - 1), minlength=m)
+            for n, m in zip(fine_shape, near.shape, strict=True)]
+    corridor: npt.NDArray[np.bool_] = near.repeat(runs[0], axis=0).repeat(runs[1], axis=1)
     return corridor
 
 

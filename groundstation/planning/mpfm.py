@@ -31,42 +31,42 @@ from groundstation.planning.params import PlannerParams
 from groundstation.planning.pfm import EYE, Repulsion
 
 
-def _goal_terms(q: Array, goal: Array) -> tuple[Array, Array]:
-    """d_g (K,) and n_g (K, 2), with n_g = 0 where q is the goal."""
+def _goal_terms(q: Array, goal: Array, beta: float) -> tuple[Array, Array, Array, Array]:
+    """d_g (K,), n_g (K, 2) (0 where q is the goal), g = d_g^beta (K,) and grad g (K, 2)."""
     to_goal = q - goal
     d_goal = np.hypot(to_goal[:, 0], to_goal[:, 1])
     n_goal = to_goal / np.where(d_goal > 0.0, d_goal, 1.0)[:, None]
-    return d_goal, n_goal
+    grad_g = (beta * d_goal ** (beta - 1.0))[:, None] * n_goal
+    return d_goal, n_goal, d_goal**beta, grad_g
 
 
 def mpfm_potential(
     q: Array, goal: Array, points: Array, params: PlannerParams, velocity: Array | None = None
 ) -> Array:
     """(K,) total potential U of eq. (5) at each of the K points q (at rest by default)."""
-    d_goal, _ = _goal_terms(q, goal)
+    d_goal, _, g, _ = _goal_terms(q, goal, params.beta)
     attraction = params.rho_p * d_goal**2
     if velocity is not None:
         attraction = attraction + params.rho_v * np.einsum("kj,kj->k", velocity, velocity)
     phi = Repulsion.at(q, points, params.d0_m).potential
-    potential: Array = attraction + params.alpha * phi * d_goal**params.beta
+    potential: Array = attraction + params.alpha * phi * g
     return potential
 
 
-def _position_force(
-    q: Array, goal: Array, repulsion: Repulsion, params: PlannerParams
-) -> tuple[Array, Array, Array]:
-    """The position part of eq. (6) (all but -2 rho_v q_dot), with d_g and n_g."""
-    d_goal, n_goal = _goal_terms(q, goal)
-    rep1 = repulsion.force * (d_goal**params.beta)[:, None]
-    # sum_i 1/2 (1/d_i - 1/d0)^2 is Phi, so F_rep2 = -alpha beta Phi d_g^(beta-1) n_g.
-    rep2 = (params.beta * repulsion.potential * d_goal ** (params.beta - 1.0))[:, None] * n_goal
-    force: Array = -2.0 * params.rho_p * (q - goal) + params.alpha * (rep1 - rep2)
-    return force, d_goal, n_goal
+def _position_force(q: Array, g: Array, grad_g: Array, goal: Array, repulsion: Repulsion,
+                    params: PlannerParams) -> Array:
+    """The position part of eq. (6) (all but -2 rho_v q_dot). With Phi the repulsion's
+    `potential`, F_rep1 = alpha g F_Phi and F_rep2 = -alpha beta Phi d_g^(beta-1) n_g =
+    -alpha Phi grad g."""
+    repel = g[:, None] * repulsion.force - repulsion.potential[:, None] * grad_g
+    force: Array = -2.0 * params.rho_p * (q - goal) + params.alpha * repel
+    return force
 
 
 def mpfm_position_force(q: Array, goal: Array, points: Array, params: PlannerParams) -> Array:
     """(K, 2) the part of eq. (6) that depends on position only (all but -2 rho_v q_dot)."""
-    return _position_force(q, goal, Repulsion.at(q, points, params.d0_m), params)[0]
+    _, _, g, grad_g = _goal_terms(q, goal, params.beta)
+    return _position_force(q, g, grad_g, goal, Repulsion.at(q, points, params.d0_m), params)
 
 
 def mpfm_force(
@@ -85,18 +85,18 @@ def mpfm_force_hessian(
 ) -> tuple[Array, Array]:
     """(K, 2) position force of eq. (6) and (K, 2, 2) Hessian of the position part of U."""
     repulsion = Repulsion.at(q, points, params.d0_m)
-    force, d_goal, n_goal = _position_force(q, goal, repulsion, params)
+    if not repulsion.near.any():  # only the attraction acts: the common case in open space
+        return -2.0 * params.rho_p * (q - goal), np.broadcast_to(2.0 * params.rho_p * EYE,
+                                                                 (len(q), 2, 2))
     beta = params.beta
-    g = d_goal**beta
-    grad_g = (beta * d_goal ** (beta - 1.0))[:, None] * n_goal
-    grad_phi = -repulsion.force
+    d_goal, n_goal, g, grad_g = _goal_terms(q, goal, beta)
+    force = _position_force(q, g, grad_g, goal, repulsion, params)
     at_goal = d_goal == 0.0
     curvature = np.where(at_goal, 2.0 if beta == 2.0 else 0.0,
                          beta * np.where(at_goal, 1.0, d_goal) ** (beta - 2.0))
     hess_g = curvature[:, None, None] * (
-        (beta - 2.0) * np.einsum("ki,kj->kij", n_goal, n_goal) + EYE
-    )
-    cross = np.einsum("ki,kj->kij", grad_phi, grad_g)
+        (beta - 2.0) * n_goal[:, :, None] * n_goal[:, None, :] + EYE)
+    cross = -repulsion.force[:, :, None] * grad_g[:, None, :]  # grad Phi grad g^T
     hessian: Array = 2.0 * params.rho_p * EYE + params.alpha * (
         g[:, None, None] * repulsion.hessian + cross + cross.transpose(0, 2, 1)
         + repulsion.potential[:, None, None] * hess_g

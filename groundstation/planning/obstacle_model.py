@@ -68,18 +68,24 @@ def block_on_grid(free: npt.NDArray[np.bool_], xs: Array, ys: Array, boxes: Arra
     """Clear `free[i, j]` at every node (xs[i], ys[j]) closer than `margin_m + extra_m` to a
     box. Each
     box only visits the nodes of its own window (those it can be within reach of), so the
-    cost grows with the boxes' windows, not with the grid times the boxes."""
+    cost grows with the boxes' windows, not with the grid times the boxes. On a grid the
+    distance to a box is separable: the gap along x depends on the column only, the gap
+    along y on the row only (`geometry.box_distance`, without forming the nodes)."""
     reach_m = margin_m + extra_m
-    for box in boxes:
-        # Beyond this window (one node of slack against rounding) a node's gap along one
-        # axis exceeds the reach on its own.
-        i0 = max(int(np.searchsorted(xs, box[0] - reach_m)) - 1, 0)
-        i1 = int(np.searchsorted(xs, box[2] + reach_m, side="right")) + 1
-        j0 = max(int(np.searchsorted(ys, box[1] - reach_m)) - 1, 0)
-        j1 = int(np.searchsorted(ys, box[3] + reach_m, side="right")) + 1
-        window = np.stack(np.meshgrid(xs[i0:i1], ys[j0:j1], indexing="ij"), axis=-1)
-        distance = box_distance(window.reshape(-1, 2), box[None, :])[:, 0]
-        free[i0:i1, j0:j1] &= (distance - margin_m - extra_m >= 0.0).reshape(window.shape[:2])
+    low = np.searchsorted(xs, boxes[:, 0] - reach_m) - 1
+    high = np.searchsorted(xs, boxes[:, 2] + reach_m, side="right") + 1
+    low_y = np.searchsorted(ys, boxes[:, 1] - reach_m) - 1
+    high_y = np.searchsorted(ys, boxes[:, 3] + reach_m, side="right") + 1
+    # Beyond each window (one node of slack against rounding) a node's gap along one axis
+    # exceeds the reach on its own.
+    windows = zip(boxes.tolist(), np.maximum(low, 0).tolist(), high.tolist(),
+                  np.maximum(low_y, 0).tolist(), high_y.tolist(), strict=True)
+    for box, i0, i1, j0, j1 in windows:
+        x, y = xs[i0:i1], ys[j0:j1]
+        gap_x = np.maximum(np.maximum(box[0] - x, x - box[2]), 0.0)
+        gap_y = np.maximum(np.maximum(box[1] - y, y - box[3]), 0.0)
+        distance = np.hypot(gap_x[:, None], gap_y[None, :])
+        free[i0:i1, j0:j1] &= distance - margin_m - extra_m >= 0.0
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,23 +32,32 @@ EYE = np.eye(2)
 
 @dataclass(frozen=True, eq=False)
 class Repulsion:
-    """Per query point k and point obstacle i, zero beyond d0: the unit vectors n_i away from
-    the obstacle (K, N, 2), the distances d_i (K, N) and the excess 1/d_i - 1/d0 (K, N)."""
+    """Per query point k and point obstacle i, zero beyond d0: the offsets q - q_i (K, N, 2),
+    the distances d_i capped at d0 (K, N), whether d_i <= d0 (K, N), and, computed when first
+    asked for, the unit vectors n_i away from the obstacle and the excess 1/d_i - 1/d0."""
 
-    unit: Array
+    offset: Array
     distance: Array
-    excess: Array
     near: npt.NDArray[np.bool_]
+    d0_m: float
 
     @classmethod
     def at(cls, q: Array, points: Array, d0_m: float) -> Repulsion:
-        diff = q[:, None, :] - points[None, :, :]
-        distance = np.sqrt(np.einsum("knj,knj->kn", diff, diff))
-        near = distance <= d0_m
-        safe = np.where(near, distance, d0_m)  # beyond d0 every term is zero anyway
-        inverse = 1.0 / safe
-        return cls(diff * inverse[..., None], safe, np.where(near, inverse - 1.0 / d0_m, 0.0),
-                   near)
+        offset = q[:, None, :] - points[None, :, :]
+        distance = np.sqrt(np.einsum("knj,knj->kn", offset, offset))
+        # Beyond d0 every term is zero anyway.
+        return cls(offset, np.minimum(distance, d0_m), distance <= d0_m, d0_m)
+
+    @cached_property
+    def unit(self) -> Array:
+        unit: Array = self.offset / self.distance[..., None]
+        return unit
+
+    @cached_property
+    def excess(self) -> Array:
+        # Beyond d0 the capped distance is exactly d0, so the excess is exactly 0 there.
+        excess: Array = 1.0 / self.distance - 1.0 / self.d0_m
+        return excess
 
     @cached_property
     def potential(self) -> Array:
@@ -59,18 +68,20 @@ class Repulsion:
     @cached_property
     def force(self) -> Array:
         """(K, 2) -grad of `potential`: sum_i (1/d_i - 1/d0) / d_i^2 n_i."""
-        force: Array = np.einsum("kn,knj->kj", self.excess / self.distance**2, self.unit)
+        weight = self.excess / (self.distance * self.distance)
+        force: Array = np.matmul(weight[:, None, :], self.unit)[:, 0, :]
         return force
 
     @cached_property
     def hessian(self) -> Array:
         """(K, 2, 2) grad^2 of `potential` (see the module docstring, with k2 = 1)."""
-        inverse_cubed = self.distance**-3
-        radial = np.where(self.near, (1.0 / self.distance + 2.0 * self.excess) * inverse_cubed,
-                          0.0)  # phi''(d)
-        tangential = -self.excess * inverse_cubed  # phi'(d) / d
-        outer = np.einsum("kn,kni,knj->kij", radial - tangential, self.unit, self.unit)
-        hessian: Array = outer + np.sum(tangential, axis=1)[:, None, None] * EYE
+        inverse = 1.0 / self.distance
+        inverse_cubed = inverse * inverse * inverse
+        tangential = -self.excess * inverse_cubed  # phi'(d) / d, zero beyond d0
+        # phi''(d) - phi'(d) / d along n_i n_i^T, zero beyond d0
+        radial = np.where(self.near, (inverse + 3.0 * self.excess) * inverse_cubed, 0.0)
+        outer = np.matmul(self.unit.transpose(0, 2, 1) * radial[:, None, :], self.unit)
+        hessian: Array = outer + tangential.sum(axis=1)[:, None, None] * EYE
         return hessian
 
 
@@ -95,6 +106,8 @@ def pfm_force_hessian(
 ) -> tuple[Array, Array]:
     """(K, 2) force of eq. (4) and (K, 2, 2) Hessian of U of eq. (3), from one evaluation."""
     repulsion = Repulsion.at(q, points, params.d0_m)
+    if not repulsion.near.any():  # only the attraction acts: the common case in open space
+        return -params.pfm_k1 * (q - goal), np.broadcast_to(params.pfm_k1 * EYE, (len(q), 2, 2))
     force: Array = -params.pfm_k1 * (q - goal) + params.pfm_k2 * repulsion.force
     hessian: Array = params.pfm_k1 * EYE + params.pfm_k2 * repulsion.hessian
     return force, hessian

@@ -16,11 +16,13 @@ one in the unaffected part, the old route's vertices are kept (their sight lines
 against the new obstacles), and only the part before is string-pulled again.
 
 The search runs over the nodes the first search used: in a big room that is the corridor of
-the first plan's coarse path. The coarse search is repaired too, and the corridor kept only
-while it holds the repaired coarse path with room on either side. When the repair does not
-apply or finds nothing (a coarse path leaving the corridor, no path in it, an obstacle
-removed or changed, one near the goal's links), the caller plans from scratch instead, so
-`no_path` keeps its meaning.
+the first plan's coarse path. The coarse search is repaired too. When its new path leaves the
+corridor (with room on either side), the corridor grows by the new path's own corridor, as a
+plan from scratch would search it: the added free nodes join the shadow, searched afresh and
+seeded through the same rim, so the route is never longer than the one from scratch. When the
+repair does not apply or finds nothing (no path in the corridor, an obstacle removed or
+changed, one near the goal's links, the corridor growing there), the caller plans from
+scratch instead, so `no_path` keeps its meaning.
 
 The field path is repaired last (`rejoin_previous`): MPFM follows the repaired route until it
 runs into the previous path where that is out of the new obstacles' reach and the route is
@@ -39,6 +41,7 @@ from scipy.sparse.csgraph import breadth_first_order, dijkstra
 from groundstation.planning.field_follower import Rejoin
 from groundstation.planning.geometry import Array, box_distance, point_to_segment
 from groundstation.planning.global_route import (
+    CORRIDOR_CELLS,
     GlobalRoute,
     Grid,
     GridSearch,
@@ -64,7 +67,8 @@ _NO_NODE = -9999  # scipy's predecessor for "none"
 # (the same point obstacles, the same carrot) would retrace it to within about this much.
 REJOIN_M = 0.01
 # In a big room the repaired coarse path, grown by this many coarse cells, must lie in the
-# first plan's corridor (`global_route.CORRIDOR_CELLS` on either side of its coarse path).
+# fine search's corridor (`global_route.CORRIDOR_CELLS` on either side of the first coarse
+# path), or the corridor grows.
 GUIDE_CELLS = 2
 
 
@@ -96,17 +100,22 @@ def repair_route(
     """The route from `start` to the goal of `search` in `workspace`, which is the searched
     workspace with `new_boxes` added; None when the repair does not apply (see the module
     docstring): plan from scratch then."""
-    guide = search.guide
+    guide, added = search.guide, None
     if guide is not None:
         coarse = repair_search(guide.coarse, workspace, new_boxes, start, goal,
                                coarse_params(params))
-        # The fine search stays in the first corridor: only while that holds the new coarse
-        # path with room on either side (else a plan from scratch may go another way).
-        if coarse is None or np.any(corridor_of(coarse[0], search.searched.shape, GUIDE_CELLS)
-                                    & ~guide.corridor):
+        if coarse is None:
             return None
-        guide = Guide(coarse[0], guide.corridor)
-    found = repair_search(search, workspace, new_boxes, start, goal, params)
+        corridor = guide.corridor
+        shape = search.searched.shape
+        # Where the new coarse path leaves the corridor (with room on either side), a plan
+        # from scratch may go another way: search its corridor too.
+        if np.any(corridor_of(coarse[0], shape, GUIDE_CELLS) & ~corridor):
+            grown = corridor | corridor_of(coarse[0], shape, CORRIDOR_CELLS)
+            added = grown & ~corridor
+            corridor = grown
+        guide = Guide(coarse[0], corridor)
+    found = repair_search(search, workspace, new_boxes, start, goal, params, added)
     if found is None:
         return None
     repaired, affected = found
@@ -118,12 +127,27 @@ def repair_route(
                          shared_from_m)
 
 
+def _free_added(workspace: Workspace, positions: Array, added: npt.NDArray[np.bool_],
+                params: PlannerParams) -> npt.NDArray[np.bool_]:
+    """The nodes of `added` that are free in `workspace`, worked out over their bounding
+    window only."""
+    rows, cols = np.nonzero(added)
+    free = np.zeros_like(added)
+    if len(rows) == 0:
+        return free
+    i0, i1, j0, j1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    free[i0:i1, j0:j1] = added[i0:i1, j0:j1] & workspace.free_on_grid(
+        positions[i0:i1, 0, 0], positions[0, j0:j1, 1], params.route_clearance_m)
+    return free
+
+
 def repair_search(
     search: GridSearch, workspace: Workspace, new_boxes: Array, start: Array, goal: Array,
-    params: PlannerParams,
+    params: PlannerParams, added: npt.NDArray[np.bool_] | None = None,
 ) -> tuple[GridSearch, npt.NDArray[np.bool_]] | None:
     """`search` repaired for `new_boxes` and the new `start` (its `kept` empty), and the
-    mask of the nodes it had to search again; None when it does not apply."""
+    mask of the nodes it had to search again; None when it does not apply. `added`, grid
+    nodes outside the nodes searched so far, joins the search where free."""
     res = params.grid_resolution_m
     link_reach_m = params.safety_margin_m + params.route_clearance_m + 3.0 * res
     if np.any(box_distance(goal[None, :], new_boxes) <= link_reach_m + params.safety_margin_m):
@@ -138,9 +162,18 @@ def repair_search(
     shadow = _shadow(search, removed)
     affected = np.zeros(nodes + 2, dtype=bool)
     affected[shadow] = True
-    free = searched.ravel()
     redo = shadow[(shadow < nodes)]
-    redo = redo[free[redo]]
+    redo = redo[searched.ravel()[redo]]
+    if added is not None:
+        joining = _free_added(workspace, search.positions, added, params)
+        offsets = search.positions[joining] - goal
+        if np.any(np.hypot(offsets[:, 0], offsets[:, 1]) <= link_reach_m):
+            return None  # the goal would have new links
+        searched |= joining
+        fresh = np.flatnonzero(joining)
+        affected[fresh] = True
+        redo = np.concatenate([redo, fresh])
+    free = searched.ravel()
     # Edges of the shadow: to its own nodes once (forward moves), to its rim from any side.
     heads: list[Index] = []
     tails: list[Index] = []
@@ -155,7 +188,7 @@ def repair_search(
         tails.append(tail[keep])
         lengths.append(np.full(int(keep.sum()), res * float(np.hypot(dx, dy))))
     start_links, start_lengths = links(workspace, Grid(search.positions, searched), start, params)
-    shadow_goal = np.isin(search.goal_links, redo)
+    shadow_goal = affected[search.goal_links] & free[search.goal_links]  # goal links in redo
     heads += [np.full(len(start_links), start_node), search.goal_links[shadow_goal]]
     tails += [start_links, np.full(int(shadow_goal.sum()), goal_node)]
     lengths += [start_lengths, search.goal_link_lengths[shadow_goal]]
@@ -164,7 +197,7 @@ def repair_search(
     rim = np.unique(tail[(tail < nodes) & ~affected[tail]])
     rim = rim[np.isfinite(search.distance[rim])]
     tail_is_rim = (tail < nodes) & ~affected[tail]
-    keep = ~tail_is_rim | np.isin(tail, rim)
+    keep = ~tail_is_rim | np.isfinite(search.distance[tail])  # a rim tail is one of `rim`
     head, tail, length = head[keep], tail[keep], length[keep]
     local_of = np.full(nodes + 2, -1, dtype=np.intp)
     global_of = np.concatenate([redo, rim, [start_node, goal_node]])

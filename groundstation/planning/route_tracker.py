@@ -12,6 +12,7 @@ is always the goal: that is how the field methods without the global layer use i
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 
 import numpy as np
 
@@ -25,21 +26,24 @@ class RouteTracker:
         self.route = np.asarray(route, dtype=float)
         self.lookahead_m = lookahead_m
         legs = np.diff(self.route, axis=0)
-        self._leg_length = np.hypot(legs[:, 0], legs[:, 1])
-        self._leg_start = np.concatenate([[0.0], np.cumsum(self._leg_length)[:-1]])
-        self.length_m = float(self._leg_length.sum())
+        leg_length = np.hypot(legs[:, 0], legs[:, 1])
+        # Plain floats: a step looks at a few legs, where array calls cost more than the sums.
+        self._leg_length: list[float] = leg_length.tolist()
+        self._leg_start: list[float] = np.concatenate(
+            [[0.0], np.cumsum(leg_length)[:-1]]).tolist()
+        self.length_m = float(leg_length.sum())
         self.progress_m = 0.0
-        self._vertices = [(float(x), float(y)) for x, y in self.route]
+        self._vertices: list[tuple[float, float]] = [(x, y) for x, y in self.route.tolist()]
 
     def point_at(self, arc_m: float) -> Array:
         """The route point at arc length `arc_m` (clamped to the route)."""
         if arc_m >= self.length_m:
             goal: Array = self.route[-1]
             return goal
-        leg = int(np.searchsorted(self._leg_start, arc_m, side="right")) - 1
-        share = (arc_m - self._leg_start[leg]) / max(float(self._leg_length[leg]), 1e-12)
-        point: Array = self.route[leg] + share * (self.route[leg + 1] - self.route[leg])
-        return point
+        leg = bisect_right(self._leg_start, arc_m) - 1
+        share = (arc_m - self._leg_start[leg]) / max(self._leg_length[leg], 1e-12)
+        (ax, ay), (bx, by) = self._vertices[leg], self._vertices[leg + 1]
+        return np.array([ax + share * (bx - ax), ay + share * (by - ay)])
 
     def update(self, q: Array) -> tuple[Array, float]:
         """Advance the progress to agent position `q`; return the intermediate goal and the
@@ -49,9 +53,8 @@ class RouteTracker:
             return goal, math.hypot(q[0] - goal[0], q[1] - goal[1])
         qx, qy = float(q[0]), float(q[1])
         best_gap, best_arc = math.inf, self.progress_m
-        # Only the legs from the current progress to one lookahead beyond it: a few at most,
-        # so plain floats beat array calls here.
-        leg = int(np.searchsorted(self._leg_start, self.progress_m, side="right")) - 1
+        # Only the legs from the current progress to one lookahead beyond it: a few at most.
+        leg = bisect_right(self._leg_start, self.progress_m) - 1
         while leg < len(self._leg_length) and (
             self._leg_start[leg] <= self.progress_m + self.lookahead_m
         ):
@@ -63,7 +66,7 @@ class RouteTracker:
             gap = math.hypot(qx - ax - t * dx, qy - ay - t * dy)
             if gap < best_gap:
                 best_gap = gap
-                best_arc = float(self._leg_start[leg] + t * self._leg_length[leg])
+                best_arc = self._leg_start[leg] + t * self._leg_length[leg]
             leg += 1
         self.progress_m = max(self.progress_m, best_arc)
         carrot_m = min(self.progress_m + self.lookahead_m, self.length_m)

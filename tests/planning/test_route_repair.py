@@ -73,3 +73,24 @@ def test_the_memory_a_plan_hands_on_cannot_be_written() -> None:
                   plan.memory.workspace.boxes, plan.memory.workspace.points):
         with pytest.raises(ValueError):
             array.flat[0] = array.flat[0]
+
+
+def test_a_repair_whose_coarse_path_leaves_the_corridor_grows_it_instead_of_starting_over(
+        ) -> None:
+    grown = 0
+    for seed in (1, 2):  # 28 m rooms searched in a corridor, where a detour leaves it
+        rr = random_room(28.0, seed)
+        for previous, known, start in _replans(rr):
+            repaired = plan_path(rr.room, known, start, rr.goal, PARAMS, previous=previous)
+            assert previous.memory is not None and repaired.memory is not None
+            before, after = previous.memory.search.guide, repaired.memory.search.guide
+            assert before is not None and after is not None
+            if after.corridor.sum() == before.corridor.sum():
+                continue
+            grown += 1
+            assert np.all(after.corridor[before.corridor])  # it only grows
+            scratch = plan_path(rr.room, known, start, rr.goal, PARAMS)
+            assert repaired.outcome == scratch.outcome == "reached"
+            assert repaired.grid_length_m <= scratch.grid_length_m + 1e-9
+            assert repaired.path_length_m <= 1.03 * scratch.path_length_m
+    assert grown
