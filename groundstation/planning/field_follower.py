@@ -125,10 +125,17 @@ def follow_field(
         length = float(np.hypot(*delta))
         if length > params.step_m:
             delta = delta * (params.step_m / length)
+            length = params.step_m
         q_next = q + delta
-        clearance_next = min(float(local.clearance(q_next[None, :])[0]), params.d0_m)
-        if local.step_collides(q, q_next, clearance, clearance_next):
-            return FieldPath("collision", np.array(points), "the field leads into a safety region")
+        if clearance - length > params.step_m:
+            # The clearance is 1-Lipschitz: the step stays clear, and clearance - length
+            # bounds the next one from below by more than a step, as the next test needs.
+            clearance_next = clearance - length
+        else:
+            clearance_next = min(float(local.clearance(q_next[None, :])[0]), params.d0_m)
+            if local.step_collides(q, q_next, clearance, clearance_next):
+                return FieldPath("collision", np.array(points),
+                                 "the field leads into a safety region")
         q, clearance = q_next, clearance_next
         points.append(q)
         if float(np.hypot(*(q - goal))) <= params.goal_tolerance_m:
