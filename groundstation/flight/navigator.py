@@ -248,14 +248,19 @@ class Navigator:
         return clearance
 
     def segment_check(self) -> Callable[[Point, Point], bool]:
-        """Whether a straight flight a-b stays outside every safety region, for many
-        segments against the map as it is now (its workspace built at the first call, once)."""
+        """Whether a straight flight a-b stays outside every safety region, or from inside
+        obstacles' regions leaves them (`Workspace.leaves_clear`: a drone a box was sensed
+        too close to may still get out of the way), for many segments against the map as
+        it is now (its workspace built at the first call, once)."""
         built: list[Workspace] = []
 
         def free(a: Point, b: Point) -> bool:
             if not built:
                 built.append(self._workspace())
-            return bool(built[0].segments_clear(np.array([a]), np.array([b]))[0])
+            workspace, start, end = built[0], np.array(a, dtype=float), np.array(b, dtype=float)
+            if workspace.clearance(start[None, :])[0] < 0.0:
+                return workspace.leaves_clear(start, end)
+            return bool(workspace.segments_clear(start[None, :], end[None, :])[0])
         return free
 
     def free(self, x_m: float, y_m: float) -> bool:

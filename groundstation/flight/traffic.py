@@ -15,11 +15,13 @@ Deadlocks: a drone that has held for `deadlock_s` re-plans with every peer at it
 a wider detour (`detour_m`), so two vehicles never wait for each other for ever.
 
 Stepping aside: a drone standing still (held for traffic, hovering on its goal, without a
-path) that a range track's prediction comes at moves out of its way (`step_aside`): to the
-point around it, `STEP_ASIDE_M` away in one of `STEP_ASIDE_DIRECTIONS` directions and
-reachable in free space, that keeps farthest from every prediction over twice the horizon
-(a place just ahead of what comes is no way out). Nobody else moves for a drone that holds:
-a person walking across the room does not see it.
+path) that a range track's prediction comes at, or that a vehicle is already too close to,
+moves out of the way (`step_aside`): to the point around it, `STEP_ASIDE_M` away in one of
+`STEP_ASIDE_DIRECTIONS` directions and reachable in free space, that keeps farthest from
+every prediction over twice the horizon (a place just ahead of what comes is no way out),
+and from every vehicle where it is now as well (a vehicle may stop where it is: the place
+it is predicted to leave is no place to go). Nobody else moves for a drone that holds: a
+person walking across the room does not see it.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from groundstation.planning.moving_obstacles import (
     flown,
     has_way,
     least_slack_m,
+    slack_m,
     swept_discs,
 )
 
@@ -134,16 +137,20 @@ class Traffic:
                    now_s: float, free: Callable[[Point, Point], bool]) -> Point | None:
         """Where a drone standing at `at` steps to, flying at `speed_mps`, when staying there
         meets the prediction of something that is not a vehicle (as `conflict` judges it;
-        vehicles give way by the rules above): of the places around it that
-        `free(at, place)` lets it fly to, the one whose worst slack over the horizon from
-        everything that moves (`least_slack_m`, flown there, then held, over twice the
-        horizon) is the best, if that
-        beats staying by `STEP_GAIN_M`; None when staying is clear or no place beats it."""
+        vehicles give way by the rules above), or a vehicle is already too close: of the
+        places around it that `free(at, place)` lets it fly to, the one whose worst slack
+        over the horizon from everything that moves, and from each vehicle standing where
+        it is (`least_slack_m`, flown there, then held, over twice the horizon), is the best,
+        if that beats staying by `STEP_GAIN_M`; None when staying is clear or no place beats
+        it."""
         treated = [self.as_treated(o) for o in obstacles]
         staying = [at] * len(self.moving.offsets_s)
         unseeing = [o for o in treated if peer_name(o.key) is None]
-        if first_conflict(staying, now_s, unseeing, self.moving) is None:
+        vehicles = [o for o in treated if peer_name(o.key) is not None]
+        if (slack_m(at, now_s, vehicles, self.moving) >= 0.0
+                and first_conflict(staying, now_s, unseeing, self.moving) is None):
             return None
+        treated += [replace(o, vx_mps=0.0, vy_mps=0.0, intent=()) for o in vehicles]
         # Judged over twice the horizon: a place just ahead of what comes is no way out.
         longer = replace(self.moving, horizon_s=2.0 * self.moving.horizon_s)
         best = None

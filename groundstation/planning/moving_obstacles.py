@@ -149,19 +149,25 @@ def first_conflict(ours: Sequence[Point], now_s: float, obstacles: Sequence[Movi
     return found
 
 
-def least_slack_m(ours: Sequence[Point], now_s: float, obstacles: Sequence[MovingLike],
-                  params: MovingParams) -> float:
-    """How much farther than `first_conflict` needs our centre (`ours`, at each of
-    `params.offsets_s` from `now_s`) stays from the predictions at worst over the horizon:
-    negative where it comes too close; infinite with nothing to stay away from."""
+def slack_m(at: Point, t_s: float, obstacles: Sequence[MovingLike], params: MovingParams
+            ) -> float:
+    """How much farther than `first_conflict` needs our centre at `at` is from the
+    predictions at `t_s`, at worst: negative where it is too close; infinite with nothing
+    to stay away from."""
     least = math.inf
     for obstacle in obstacles:
-        for offset, (x, y) in zip(params.offsets_s, ours, strict=True):
-            t = now_s + offset
-            px, py = predict(obstacle, t)
-            needed = disc_reach_m(obstacle, t, params) + params.safety_margin_m
-            least = min(least, math.hypot(px - x, py - y) - needed)
+        px, py = predict(obstacle, t_s)
+        needed = disc_reach_m(obstacle, t_s, params) + params.safety_margin_m
+        least = min(least, math.hypot(px - at[0], py - at[1]) - needed)
     return least
+
+
+def least_slack_m(ours: Sequence[Point], now_s: float, obstacles: Sequence[MovingLike],
+                  params: MovingParams) -> float:
+    """`slack_m` at worst over the horizon, our centre at `ours` at each of
+    `params.offsets_s` from `now_s`."""
+    return min((slack_m(at, now_s + offset, obstacles, params)
+                for offset, at in zip(params.offsets_s, ours, strict=True)), default=math.inf)
 
 
 def flown(waypoints: Sequence[Point], speed_mps: float, params: MovingParams) -> list[Point]:

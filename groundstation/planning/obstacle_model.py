@@ -211,6 +211,25 @@ class Workspace:
         clear[s[in_rects | in_discs]] = False
         return clear
 
+    def leaves_clear(self, a: Array, b: Array) -> bool:
+        """Whether the straight flight a-b, from a point `a` inside the safety regions of
+        some boxes (not of a wall), leaves them for free space: `b` is free, the segment is
+        clear of every other region, and it starts away from each box whose region holds
+        `a`. The distance to a box is convex along a line, so a segment that starts away
+        from it never comes nearer."""
+        if self.clearance(b[None, :])[0] < 0.0 or len(self.boxes) == 0:
+            return False
+        if wall_distance(a[None, :], self.room)[0] < self.margin_m:
+            return False
+        holding = box_distance(a[None, :], self.boxes)[0] < self.margin_m
+        nearest = np.clip(a, self.boxes[holding, :2], self.boxes[holding, 2:])
+        if not np.all((nearest - a) @ (a - b) > 0.0):  # not inside a box, going away from it
+            return False
+        others = copy.copy(self)
+        others.__dict__.pop("_point_index", None)
+        object.__setattr__(others, "boxes", self.boxes[~holding])
+        return bool(others.segments_clear(a[None, :], b[None, :])[0])
+
     def step_collides(self, a: Array, b: Array, clearance_a: float, clearance_b: float) -> bool:
         """Whether the short step a-b enters a safety region, given both endpoint clearances.
         If they add up to more than the step's length no point between can be inside

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import pytest
@@ -124,3 +125,27 @@ def test_a_vehicle_coming_makes_no_one_step_aside() -> None:
     traffic = Traffic("bravo", MOVING, TRAFFIC)
     assert traffic.step_aside((2.0, 1.0), 0.3, [peer("alpha", 1.0, 0.3)], 10.0,
                               lambda a, b: True) is None
+
+
+def test_a_drone_a_vehicle_is_already_too_close_to_steps_away_from_it() -> None:
+    """Two vehicles holding closer than their discs and the margin allow (found in the
+    swarm: 0.46 m apart for 20 s) do not stay so: each steps away."""
+    traffic = Traffic("bravo", MOVING, TRAFFIC)
+    at = (2.0, 1.0)
+    alpha = MovingObstacle("peer:alpha", 1.55, 1.0, 0.0, 0.0, 0.2, 0.01, 10.0)  # 0.45 m off
+    place = traffic.step_aside(at, 0.3, [alpha], 10.0, lambda a, b: True)
+    assert place is not None and math.dist(place, (1.55, 1.0)) > math.dist(at, (1.55, 1.0))
+    # Far enough apart, nothing to do.
+    assert traffic.step_aside((2.5, 1.0), 0.3, [alpha], 10.0, lambda a, b: True) is None
+
+
+def test_stepping_aside_never_goes_where_a_vehicle_is_predicted_to_leave() -> None:
+    """A vehicle may stop where it is: the place it is predicted to leave counts as taken."""
+    traffic = Traffic("bravo", MOVING, TRAFFIC)
+    at = (2.0, 1.0)
+    coming = track(3.5, 2.1, -0.24, -0.18)  # walking at us from the north-east
+    leaving = MovingObstacle("peer:alpha", 1.1, 0.6, 0.0, -0.3, 0.2, 0.01, 10.0)  # going south
+    place = traffic.step_aside(at, 0.3, [coming, leaving], 10.0, lambda a, b: True)
+    assert place is not None
+    needed = 0.2 + 0.2 + 0.25  # both bodies and the margin
+    assert math.dist(place, (1.1, 0.6)) >= needed  # judged by its prediction alone: 0.41 m

@@ -86,3 +86,20 @@ def test_raw_clearance_counts_walls_and_obstacles() -> None:
     path = np.array([[0.5, 0.7], [1.5, 0.7]])
     assert np.isclose(workspace.raw_clearance(path), 0.3)
     assert np.isclose(workspace.raw_clearance(np.array([[0.2, 3.0]])), 0.2)
+
+
+def test_a_flight_from_inside_a_box_s_region_leaves_it_only_going_away_into_free_space(
+        ) -> None:
+    workspace = Workspace.build(Room(0.0, 4.0, 0.0, 4.0),
+                                [Obstacle(1.0, 1.0, 0.5, 0.5), Obstacle(2.5, 1.0, 0.5, 0.5)],
+                                0.25, 0.1)
+    at = np.array([1.25, 1.6])  # 0.1 m above the first box: inside its safety region
+    assert workspace.clearance(at[None, :])[0] < 0.0
+    assert workspace.leaves_clear(at, np.array([1.25, 2.2]))  # straight away, into the free
+    assert not workspace.leaves_clear(at, np.array([1.25, 1.7]))  # still inside the region
+    assert not workspace.leaves_clear(at, np.array([0.6, 1.45]))  # nearer first: no
+    assert not workspace.leaves_clear(at, np.array([3.4, 1.75]))  # past the second, too near
+    assert not workspace.leaves_clear(np.array([1.25, 1.25]), np.array([1.25, 2.2]))  # in it
+    near_wall = Workspace.build(Room(0.0, 4.0, 0.0, 4.0), [Obstacle(0.1, 1.0, 0.5, 0.5)],
+                                0.25, 0.1)
+    assert not near_wall.leaves_clear(np.array([0.2, 1.6]), np.array([0.2, 2.2]))
