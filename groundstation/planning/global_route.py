@@ -16,6 +16,7 @@ In big rooms the fine search runs in the corridor of a coarser grid's path (see
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -76,13 +77,22 @@ class GridSearch:
 
 @dataclass(frozen=True, eq=False)
 class Guide:
-    """In a big room, the coarse search whose path's `corridor` the fine search ran in."""
+    """In a big room, the coarse search whose path's corridor the fine search ran in: the
+    coarse nodes `cells` of the corridor, and the `corridor` itself, the fine nodes (of a
+    grid of `fine_shape`) that take their marks."""
 
     coarse: GridSearch
-    corridor: npt.NDArray[np.bool_]
+    cells: npt.NDArray[np.bool_]
+    fine_shape: tuple[int, int]
 
     def __post_init__(self) -> None:
-        self.corridor.flags.writeable = False
+        self.cells.flags.writeable = False
+
+    @cached_property
+    def corridor(self) -> npt.NDArray[np.bool_]:
+        corridor = fine_nodes(self.cells, self.fine_shape)
+        corridor.flags.writeable = False
+        return corridor
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,21 +230,27 @@ def coarse_params(params: PlannerParams) -> PlannerParams:
                    route_clearance_m=max(params.route_clearance_m, res / 2.0))
 
 
-def corridor_of(coarse: GridSearch, fine_shape: tuple[int, int], cells: int
-                ) -> npt.NDArray[np.bool_]:
-    """The fine nodes (of a grid of `fine_shape`) within `cells` coarse cells of the coarse
-    search's path."""
+def corridor_cells(coarse: GridSearch, cells: int) -> npt.NDArray[np.bool_]:
+    """The coarse nodes within `cells` coarse cells of the coarse search's path."""
     near = np.zeros(coarse.nodes, dtype=bool)
     near[coarse.chain[1:-1]] = True
-    near = binary_dilation(near.reshape(coarse.searched.shape), np.ones((3, 3), dtype=bool),
-                           iterations=cells)
-    # Each fine node takes the mark of the coarse node nearest to it: as the nearest coarse
-    # index never falls along an axis, each coarse row (column) is repeated over its run.
+    dilated: npt.NDArray[np.bool_] = binary_dilation(
+        near.reshape(coarse.searched.shape), np.ones((3, 3), dtype=bool), iterations=cells)
+    return dilated
+
+
+def fine_nodes(cells: npt.NDArray[np.bool_], fine_shape: tuple[int, int]
+               ) -> npt.NDArray[np.bool_]:
+    """The nodes of a fine grid of `fine_shape` whose nearest coarse node is marked in
+    `cells`. Every coarse node is the nearest of at least one fine node, so two masks of
+    coarse nodes differ exactly where their fine masks do."""
+    # As the nearest coarse index never falls along an axis, each coarse row (column) is
+    # repeated over its run.
     runs = [np.bincount(np.minimum(np.rint(np.arange(n) / COARSE_FACTOR).astype(np.intp),
                                    m - 1), minlength=m)
-            for n, m in zip(fine_shape, near.shape, strict=True)]
-    corridor: npt.NDArray[np.bool_] = near.repeat(runs[0], axis=0).repeat(runs[1], axis=1)
-    return corridor
+            for n, m in zip(fine_shape, cells.shape, strict=True)]
+    fine: npt.NDArray[np.bool_] = cells.repeat(runs[0], axis=0).repeat(runs[1], axis=1)
+    return fine
 
 
 def _corridor(
@@ -247,7 +263,7 @@ def _corridor(
     found = _grid_path(workspace, Grid.over(workspace, coarse_at), start, goal, coarse_at)
     if found is None:
         return None
-    return Guide(found[0], corridor_of(found[0], grid.free.shape, CORRIDOR_CELLS))
+    return Guide(found[0], corridor_cells(found[0], CORRIDOR_CELLS), grid.free.shape)
 
 
 def global_route(

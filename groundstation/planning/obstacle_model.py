@@ -66,12 +66,20 @@ def outline_points(box: Array, spacing_m: float) -> Array:
 def block_on_grid(free: npt.NDArray[np.bool_], xs: Array, ys: Array, boxes: Array,
                   margin_m: float, extra_m: float) -> None:
     """Clear `free[i, j]` at every node (xs[i], ys[j]) closer than `margin_m + extra_m` to a
-    box. Each
-    box only visits the nodes of its own window (those it can be within reach of), so the
-    cost grows with the boxes' windows, not with the grid times the boxes. On a grid the
-    distance to a box is separable: the gap along x depends on the column only, the gap
-    along y on the row only (`geometry.box_distance`, without forming the nodes)."""
+    box. Each box only visits the nodes of its own window (those it can be within reach
+    of), so the cost grows with the boxes' windows, not with the grid times the boxes. On a
+    grid the distance to a box is separable: the gap along x depends on the column only, the
+    gap along y on the row only (`geometry.box_distance`, without forming the nodes)."""
     reach_m = margin_m + extra_m
+    if len(xs) == 0 or len(ys) == 0:
+        return
+    # A box out of reach of the whole grid (a small window of a big room) clears nothing:
+    # every node's gap to it along one axis exceeds the reach (by more than rounding).
+    slack_m = 1e-9
+    boxes = boxes[(boxes[:, 0] - reach_m <= xs[-1] + slack_m)
+                  & (boxes[:, 2] + reach_m >= xs[0] - slack_m)
+                  & (boxes[:, 1] - reach_m <= ys[-1] + slack_m)
+                  & (boxes[:, 3] + reach_m >= ys[0] - slack_m)]
     low = np.searchsorted(xs, boxes[:, 0] - reach_m) - 1
     high = np.searchsorted(xs, boxes[:, 2] + reach_m, side="right") + 1
     low_y = np.searchsorted(ys, boxes[:, 1] - reach_m) - 1
@@ -117,15 +125,19 @@ class Workspace:
         return cls(room_array(room), boxes_array(obstacles), margin_m, spacing_m)
 
     @cached_property
-    def _point_index(self) -> cKDTree:
-        return cKDTree(self.points)
+    def _point_index(self) -> tuple[tuple[int, cKDTree], ...]:
+        """k-d trees over consecutive runs of `points`, each with the index of its first."""
+        return ((0, cKDTree(self.points)),)
 
     def points_near(self, centre: Array, radius_m: float) -> Array:
         """The point obstacles within `radius_m` of `centre`, in the order of `points` (so
-        the field sums them in the same order). A k-d tree (`scipy.spatial.cKDTree`, built
-        once per workspace) finds them without visiting every point of a big room."""
-        found = self._point_index.query_ball_point(centre, radius_m, return_sorted=True)
-        near: Array = self.points[np.asarray(found, dtype=np.intp)]
+        the field sums them in the same order). k-d trees (`scipy.spatial.cKDTree`, built
+        once per workspace, see `adding`) find them without visiting every point of a big
+        room."""
+        found = [first + np.asarray(tree.query_ball_point(centre, radius_m, return_sorted=True),
+                                    dtype=np.intp)
+                 for first, tree in self._point_index]
+        near: Array = self.points[np.concatenate(found)]
         return near
 
     def around(self, centre: Array, radius_m: float) -> Workspace:
@@ -170,6 +182,15 @@ class Workspace:
         object.__setattr__(grown, "boxes", np.concatenate([self.boxes, boxes]).reshape(-1, 4))
         outlines = [outline_points(box, self.spacing_m) for box in boxes]
         object.__setattr__(grown, "points", np.concatenate([self.points, *outlines]))
+        trees = self.__dict__.get("_point_index")
+        if trees is not None:
+            # The first tree is kept; one tree over every point added since is built anew,
+            # a re-plan's cost, until those points outnumber the first tree's.
+            first, base = trees[0][0], trees[0][1]
+            added_from = trees[1][0] if len(trees) > 1 else len(self.points)
+            if len(grown.points) - added_from <= base.n:
+                grown.__dict__["_point_index"] = (
+                    (first, base), (added_from, cKDTree(grown.points[added_from:])))
         return grown
 
     def segments_clear(self, a: Array, b: Array, extra_m: float = 0.0) -> npt.NDArray[np.bool_]:

@@ -49,7 +49,8 @@ from groundstation.planning.global_route import (
     Index,
     chain_points,
     coarse_params,
-    corridor_of,
+    corridor_cells,
+    fine_nodes,
     links,
     string_pull,
     walk_chain,
@@ -106,15 +107,15 @@ def repair_route(
                                coarse_params(params))
         if coarse is None:
             return None
-        corridor = guide.corridor
-        shape = search.searched.shape
+        cells = guide.cells
         # Where the new coarse path leaves the corridor (with room on either side), a plan
-        # from scratch may go another way: search its corridor too.
-        if np.any(corridor_of(coarse[0], shape, GUIDE_CELLS) & ~corridor):
-            grown = corridor | corridor_of(coarse[0], shape, CORRIDOR_CELLS)
-            added = grown & ~corridor
-            corridor = grown
-        guide = Guide(coarse[0], corridor)
+        # from scratch may go another way: search its corridor too. (Compared on the coarse
+        # grid: the fine masks differ exactly where the coarse ones do.)
+        if np.any(corridor_cells(coarse[0], GUIDE_CELLS) & ~cells):
+            grown = cells | corridor_cells(coarse[0], CORRIDOR_CELLS)
+            added = fine_nodes(grown & ~cells, guide.fine_shape)
+            cells = grown
+        guide = Guide(coarse[0], cells, guide.fine_shape)
     found = repair_search(search, workspace, new_boxes, start, goal, params, added)
     if found is None:
         return None

@@ -52,6 +52,22 @@ def test_clearance_is_the_distance_beyond_the_margin(workspace: Workspace,
     assert np.isclose(workspace.clearance(at)[0], expected)
 
 
+@settings(max_examples=60, deadline=None)
+@given(workspaces(), point, point)
+def test_the_free_mask_of_any_window_is_the_clearance_test_at_its_nodes(
+        workspace: Workspace, a: tuple[float, float], b: tuple[float, float]) -> None:
+    # A window of the room's grid, as a re-plan in a big room works one out: boxes wholly
+    # outside it are skipped, and must not change a node.
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    xs = np.arange(low[0], high[0] + 0.05, 0.05)
+    ys = np.arange(low[1], high[1] + 0.05, 0.05)
+    extra = 0.05
+    free = workspace.free_on_grid(xs, ys, extra)
+    nodes = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    expected = workspace.clearance(nodes, extra) >= 0.0
+    assert np.array_equal(free.ravel(), expected)
+
+
 @settings(max_examples=80, deadline=None)
 @given(workspaces(), point, point)
 def test_segments_clear_is_exact(workspace: Workspace, a: tuple[float, float],
