@@ -41,22 +41,31 @@ COARSE_FACTOR = 4
 CORRIDOR_CELLS = 5
 
 
+# The search's own node numbers: the start, the goal, then the grid nodes it covers.
+START, GOAL = 0, 1
+
+
 @dataclass(frozen=True, eq=False)
 class GridSearch:
     """What a grid search leaves for the next re-plan to reuse (`route_repair`). Never
     written after it is made (its arrays are read-only), so a plan designed in a worker
     thread can hand it to the next one.
 
-    Flat node indices run over `positions` (nx, ny, 2); index `nodes` is the start and
-    `nodes + 1` the goal. `searched` is the mask of the nodes the search ran over (free,
-    and within the corridor in a big room); `distance` and `predecessor` are Dijkstra's from
-    the goal over them; `chain` is the grid path from the start (`nodes`) to the goal
-    (`nodes + 1`) and `kept` the indices into it of the string-pulled route's vertices;
-    `guide` the coarse search behind the corridor, if there was one.
+    The search numbers its own nodes: `START`, `GOAL`, then 2 + k for the grid node
+    `grid_nodes[k]`, a flat index into `positions` (nx, ny, 2); `search_of` maps each flat
+    grid index back (-1 outside the search). In a big room the search covers the corridor
+    only, so its arrays, and a repair's copies of them, grow with the corridor, not with the
+    room. `searched` is the grid mask of the nodes the search runs over (free, and within the
+    corridor in a big room; a node a new box blocks keeps its number, unreachable);
+    `distance` and `predecessor` are Dijkstra's from the goal; `goal_links` the nodes linked
+    to the goal; `chain` the path from `START` to `GOAL` and `kept` the indices into it of the
+    string-pulled route's vertices; `guide` the coarse search behind the corridor, if any.
     """
 
     positions: Array
     searched: npt.NDArray[np.bool_]
+    grid_nodes: Index
+    search_of: Index
     distance: Array
     predecessor: Index
     goal_links: Index
@@ -66,13 +75,15 @@ class GridSearch:
     guide: Guide | None = None
 
     def __post_init__(self) -> None:
-        for array in (self.positions, self.searched, self.distance, self.predecessor,
-                      self.goal_links, self.goal_link_lengths, self.chain, self.kept):
+        for array in (self.positions, self.searched, self.grid_nodes, self.search_of,
+                      self.distance, self.predecessor, self.goal_links, self.goal_link_lengths,
+                      self.chain, self.kept):
             array.flags.writeable = False
 
-    @property
-    def nodes(self) -> int:
-        return int(self.searched.size)
+    def node_points(self, nodes: Index) -> Array:
+        """(K, 2) the positions of grid nodes given by their search numbers."""
+        points: Array = self.positions.reshape(-1, 2)[self.grid_nodes[nodes - 2]]
+        return points
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,10 +194,9 @@ def string_pull(workspace: Workspace, chain: Array, see_extra_m: float) -> Index
     return np.array(kept, dtype=np.intp)
 
 
-def chain_points(positions: Array, chain: Index, start: Array, goal: Array) -> Array:
-    """The points of a node `chain` from the start (index nodes) to the goal (nodes + 1)."""
-    return np.concatenate([start[None, :], positions.reshape(-1, 2)[chain[1:-1]],
-                           goal[None, :]])
+def chain_points(search: GridSearch, chain: Index, start: Array, goal: Array) -> Array:
+    """The points of a node `chain` of `search` from `START` to `GOAL`."""
+    return np.concatenate([start[None, :], search.node_points(chain[1:-1]), goal[None, :]])
 
 
 def _grid_path(
@@ -194,24 +204,26 @@ def _grid_path(
 ) -> tuple[GridSearch, float] | None:
     """The shortest 8-connected path over the free nodes of `grid` and its length, as a
     `GridSearch` whose `kept` is still empty; None if there is none."""
+    grid_nodes = np.flatnonzero(grid.free)
+    search_of = np.full(grid.free.size, -1, dtype=np.intp)
+    search_of[grid_nodes] = np.arange(2, len(grid_nodes) + 2)
     heads, tails, lengths = _grid_edges(grid.free, params.grid_resolution_m)
-    nodes = grid.free.size
-    start_node, goal_node = nodes, nodes + 1
     start_links, start_lengths = links(workspace, grid, start, params)
     goal_links, goal_lengths = links(workspace, grid, goal, params)
-    rows = np.concatenate([heads, np.full(len(start_links), start_node),
-                           np.full(len(goal_links), goal_node)])
-    cols = np.concatenate([tails, start_links, goal_links])
+    rows = np.concatenate([search_of[heads], np.full(len(start_links), START),
+                           np.full(len(goal_links), GOAL)])
+    cols = np.concatenate([search_of[tails], search_of[start_links], search_of[goal_links]])
     weights = np.concatenate([lengths, start_lengths, goal_lengths])
-    graph = coo_matrix((weights, (rows, cols)), shape=(nodes + 2, nodes + 2)).tocsr()
-    distance, predecessor = dijkstra(graph, directed=False, indices=goal_node,
+    size = len(grid_nodes) + 2
+    graph = coo_matrix((weights, (rows, cols)), shape=(size, size)).tocsr()
+    distance, predecessor = dijkstra(graph, directed=False, indices=GOAL,
                                      return_predecessors=True)
-    if not np.isfinite(distance[start_node]):
+    if not np.isfinite(distance[START]):
         return None
-    search = GridSearch(grid.positions, grid.free, distance, predecessor.astype(np.intp),
-                        goal_links, goal_lengths, walk_chain(predecessor, start_node, goal_node),
-                        np.zeros(0, dtype=np.intp))
-    return search, float(distance[start_node])
+    search = GridSearch(grid.positions, grid.free, grid_nodes, search_of, distance,
+                        predecessor.astype(np.intp), search_of[goal_links], goal_lengths,
+                        walk_chain(predecessor, START, GOAL), np.zeros(0, dtype=np.intp))
+    return search, float(distance[START])
 
 
 def walk_chain(predecessor: Index, start_node: int, goal_node: int) -> Index:
@@ -232,8 +244,8 @@ def coarse_params(params: PlannerParams) -> PlannerParams:
 
 def corridor_cells(coarse: GridSearch, cells: int) -> npt.NDArray[np.bool_]:
     """The coarse nodes within `cells` coarse cells of the coarse search's path."""
-    near = np.zeros(coarse.nodes, dtype=bool)
-    near[coarse.chain[1:-1]] = True
+    near = np.zeros(coarse.searched.size, dtype=bool)
+    near[coarse.grid_nodes[coarse.chain[1:-1] - 2]] = True
     dilated: npt.NDArray[np.bool_] = binary_dilation(
         near.reshape(coarse.searched.shape), np.ones((3, 3), dtype=bool), iterations=cells)
     return dilated
@@ -292,6 +304,6 @@ def global_route(
     if found is None:
         return None
     search, length_m = found
-    chain = chain_points(search.positions, search.chain, start, goal)
+    chain = chain_points(search, search.chain, start, goal)
     kept = string_pull(workspace, chain, see_extra_m)
     return GlobalRoute(chain[kept], length_m, replace(search, kept=kept, guide=guide))

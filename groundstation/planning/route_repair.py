@@ -42,6 +42,8 @@ from groundstation.planning.field_follower import Rejoin
 from groundstation.planning.geometry import Array, box_distance, point_to_segment
 from groundstation.planning.global_route import (
     CORRIDOR_CELLS,
+    GOAL,
+    START,
     GlobalRoute,
     Grid,
     GridSearch,
@@ -84,7 +86,7 @@ class RepairedRoute:
 
 def _shadow(search: GridSearch, removed: Index) -> Index:
     """Every node whose predecessor chain to the goal passes through `removed` (included)."""
-    n = search.nodes + 2
+    n = len(search.distance)
     child = np.flatnonzero(search.predecessor >= 0)
     source = n  # a super source above every removed node
     rows = np.concatenate([search.predecessor[child], np.full(len(removed), source)])
@@ -120,10 +122,9 @@ def repair_route(
     if found is None:
         return None
     repaired, affected = found
-    vertices, kept, shared_from_m = _repaired_vertices(search, workspace, new_boxes,
-                                                       repaired.chain, affected, start, goal,
-                                                       params)
-    return RepairedRoute(GlobalRoute(vertices, float(repaired.distance[search.nodes]),
+    vertices, kept, shared_from_m = _repaired_vertices(search, repaired, workspace, new_boxes,
+                                                       affected, start, goal, params)
+    return RepairedRoute(GlobalRoute(vertices, float(repaired.distance[START]),
                                      replace(repaired, kept=kept, guide=guide)),
                          shared_from_m)
 
@@ -154,92 +155,106 @@ def repair_search(
     if np.any(box_distance(goal[None, :], new_boxes) <= link_reach_m + params.safety_margin_m):
         return None  # the goal's links may have changed
     nx, ny = search.searched.shape
-    nodes = search.nodes
-    start_node, goal_node = nodes, nodes + 1
     searched = search.searched.copy()
     block_on_grid(searched, search.positions[:, 0, 0], search.positions[0, :, 1], new_boxes,
                   params.safety_margin_m, params.route_clearance_m)
-    removed = np.concatenate([np.flatnonzero(search.searched & ~searched), [start_node]])
+    blocked = np.flatnonzero(search.searched & ~searched)
+    removed = np.concatenate([search.search_of[blocked], [START]])
     shadow = _shadow(search, removed)
-    affected = np.zeros(nodes + 2, dtype=bool)
-    affected[shadow] = True
-    redo = shadow[(shadow < nodes)]
-    redo = redo[searched.ravel()[redo]]
+    grid_nodes, search_of = search.grid_nodes, search.search_of
+    distance, predecessor = search.distance, search.predecessor
+    redo = shadow[shadow >= 2]
+    redo = redo[searched.ravel()[grid_nodes[redo - 2]]]
+    fresh = np.zeros(0, dtype=np.intp)
     if added is not None:
         joining = _free_added(workspace, search.positions, added, params)
         offsets = search.positions[joining] - goal
         if np.any(np.hypot(offsets[:, 0], offsets[:, 1]) <= link_reach_m):
             return None  # the goal would have new links
         searched |= joining
-        fresh = np.flatnonzero(joining)
-        affected[fresh] = True
+        # The joining nodes are numbered after the others, which keep their numbers.
+        joined = np.flatnonzero(joining)
+        fresh = np.arange(len(distance), len(distance) + len(joined))
+        grid_nodes = np.concatenate([grid_nodes, joined])
+        search_of = search_of.copy()
+        search_of[joined] = fresh
+        distance = np.concatenate([distance, np.full(len(fresh), np.inf)])
+        predecessor = np.concatenate([predecessor, np.full(len(fresh), _NO_NODE)])
         redo = np.concatenate([redo, fresh])
+    affected = np.zeros(len(distance), dtype=bool)
+    affected[shadow] = True
+    affected[fresh] = True
     free = searched.ravel()
     # Edges of the shadow: to its own nodes once (forward moves), to its rim from any side.
     heads: list[Index] = []
     tails: list[Index] = []
     lengths: list[Array] = []
-    i, j = np.divmod(redo, ny)
+    cell = grid_nodes[redo - 2]
+    i, j = np.divmod(cell, ny)
     for dx, dy in _ALL_MOVES:
         inside = (i + dx >= 0) & (i + dx < nx) & (j + dy >= 0) & (j + dy < ny)
         head = redo[inside]
-        tail = head + dx * ny + dy
-        keep = free[tail] & (~affected[tail] | ((dx, dy) in _FORWARD))
+        tail_cell = cell[inside] + dx * ny + dy
+        on = free[tail_cell]
+        head, tail = head[on], search_of[tail_cell[on]]
+        keep = ~affected[tail] | ((dx, dy) in _FORWARD)
         heads.append(head[keep])
         tails.append(tail[keep])
         lengths.append(np.full(int(keep.sum()), res * float(np.hypot(dx, dy))))
     start_links, start_lengths = links(workspace, Grid(search.positions, searched), start, params)
-    shadow_goal = affected[search.goal_links] & free[search.goal_links]  # goal links in redo
-    heads += [np.full(len(start_links), start_node), search.goal_links[shadow_goal]]
-    tails += [start_links, np.full(int(shadow_goal.sum()), goal_node)]
+    goal_links = search.goal_links
+    shadow_goal = affected[goal_links] & free[grid_nodes[goal_links - 2]]  # goal links in redo
+    heads += [np.full(len(start_links), START), goal_links[shadow_goal]]
+    tails += [search_of[start_links], np.full(int(shadow_goal.sum()), GOAL)]
     lengths += [start_lengths, search.goal_link_lengths[shadow_goal]]
     head, tail, length = np.concatenate(heads), np.concatenate(tails), np.concatenate(lengths)
-    # The rim: unaffected free nodes next to the shadow, entering with their distance.
-    rim = np.unique(tail[(tail < nodes) & ~affected[tail]])
-    rim = rim[np.isfinite(search.distance[rim])]
-    tail_is_rim = (tail < nodes) & ~affected[tail]
-    keep = ~tail_is_rim | np.isfinite(search.distance[tail])  # a rim tail is one of `rim`
+    # The rim: unaffected grid nodes next to the shadow, entering with their distance.
+    tail_is_rim = (tail >= 2) & ~affected[tail]
+    rim = np.unique(tail[tail_is_rim])
+    rim = rim[np.isfinite(distance[rim])]
+    keep = ~tail_is_rim | np.isfinite(distance[tail])  # a rim tail is one of `rim`
     head, tail, length = head[keep], tail[keep], length[keep]
-    local_of = np.full(nodes + 2, -1, dtype=np.intp)
-    global_of = np.concatenate([redo, rim, [start_node, goal_node]])
+    local_of = np.full(len(distance), -1, dtype=np.intp)
+    global_of = np.concatenate([redo, rim, [START, GOAL]])
     local_of[global_of] = np.arange(len(global_of))
     top = len(global_of) - 1  # the goal node, as the super goal over the rim
     rows = np.concatenate([local_of[head], local_of[rim]])
     cols = np.concatenate([local_of[tail], np.full(len(rim), top)])
-    weights = np.concatenate([length, search.distance[rim]])
+    weights = np.concatenate([length, distance[rim]])
     # The sparse graph drops explicit zeros: a zero-length link (a node on the goal) is kept.
     graph = coo_matrix((np.maximum(weights, 1e-12), (rows, cols)),
                        shape=(top + 1, top + 1)).tocsr()
-    distance, predecessor = dijkstra(graph, directed=False, indices=top,
-                                     return_predecessors=True)
-    if not np.isfinite(distance[top - 1]):
+    sub_distance, sub_predecessor = dijkstra(graph, directed=False, indices=top,
+                                             return_predecessors=True)
+    if not np.isfinite(sub_distance[top - 1]):
         return None
-    new_distance = search.distance.copy()
-    new_predecessor = search.predecessor.copy()
+    new_distance = distance.copy()
+    new_predecessor = predecessor.copy()
     new_distance[removed] = np.inf
     new_predecessor[removed] = _NO_NODE
-    redone = np.concatenate([redo, [start_node]])
+    redone = np.concatenate([redo, [START]])
     local = np.concatenate([np.arange(len(redo)), [top - 1]])
-    new_distance[redone] = distance[local]
-    new_predecessor[redone] = np.where(predecessor[local] < 0, _NO_NODE,
-                                       global_of[np.maximum(predecessor[local], 0)])
-    chain = walk_chain(new_predecessor, start_node, goal_node)
-    return GridSearch(search.positions, searched, new_distance, new_predecessor,
-                      search.goal_links, search.goal_link_lengths, chain,
+    new_distance[redone] = sub_distance[local]
+    new_predecessor[redone] = np.where(sub_predecessor[local] < 0, _NO_NODE,
+                                       global_of[np.maximum(sub_predecessor[local], 0)])
+    chain = walk_chain(new_predecessor, START, GOAL)
+    return GridSearch(search.positions, searched, grid_nodes, search_of, new_distance,
+                      new_predecessor, goal_links, search.goal_link_lengths, chain,
                       np.zeros(0, dtype=np.intp)), affected
 
 
 def _repaired_vertices(
-    search: GridSearch, workspace: Workspace, new_boxes: Array, chain: Index,
+    search: GridSearch, repaired: GridSearch, workspace: Workspace, new_boxes: Array,
     affected: npt.NDArray[np.bool_], start: Array, goal: Array, params: PlannerParams,
 ) -> tuple[Array, Index, float]:
-    """The new route's vertices, their indices into `chain`, and the arc length along it
-    from which on it runs along the previous route."""
+    """The vertices of the route of `repaired` (which repairs `search`), their indices into
+    its chain, and the arc length along it from which on it runs along the previous route."""
     see_extra_m = params.route_clearance_m - params.grid_resolution_m / 2.0
-    points = chain_points(search.positions, chain, start, goal)
+    chain = repaired.chain
+    points = chain_points(repaired, chain, start, goal)
     old_chain, old_kept = search.chain, search.kept
     # Where the new chain meets the old one in the unaffected part, it is the old one on.
-    position_in_old = np.full(search.nodes + 2, -1, dtype=np.intp)
+    position_in_old = np.full(len(affected), -1, dtype=np.intp)
     unaffected = ~affected[old_chain[1:]]
     position_in_old[old_chain[1:][unaffected]] = np.flatnonzero(unaffected) + 1
     met = np.flatnonzero(position_in_old[chain[1:]] >= 0)
@@ -265,7 +280,7 @@ def _repaired_vertices(
     # shared part begins where both legs do (the carrot is the same point there too).
     before = np.flatnonzero(old_kept == later[first])[0] - 1
     if before >= 1 and len(head) >= 2:
-        old_leg = points[join] - search.positions.reshape(-1, 2)[old_chain[old_kept[before]]]
+        old_leg = points[join] - search.node_points(old_chain[old_kept[before:before + 1]])[0]
         new_leg = points[join] - points[head[-2]]
         cross = old_leg[0] * new_leg[1] - old_leg[1] * new_leg[0]
         if abs(cross) <= 1e-9 * float(np.hypot(*old_leg) * np.hypot(*new_leg)) \

@@ -69,8 +69,8 @@ def test_the_memory_a_plan_hands_on_cannot_be_written() -> None:
     plan = plan_path(rr.room, rr.known, rr.start, rr.goal, PARAMS)
     assert plan.memory is not None
     search = plan.memory.search
-    for array in (search.distance, search.predecessor, search.searched,
-                  plan.memory.workspace.boxes, plan.memory.workspace.points):
+    for array in (search.distance, search.predecessor, search.searched, search.grid_nodes,
+                  search.search_of, plan.memory.workspace.boxes, plan.memory.workspace.points):
         with pytest.raises(ValueError):
             array.flat[0] = array.flat[0]
 
