@@ -57,9 +57,11 @@ class GridSearch:
     only, so its arrays, and a repair's copies of them, grow with the corridor, not with the
     room. `searched` is the grid mask of the nodes the search runs over (free, and within the
     corridor in a big room; a node a new box blocks keeps its number, unreachable);
-    `distance` and `predecessor` are Dijkstra's from the goal; `goal_links` the nodes linked
-    to the goal; `chain` the path from `START` to `GOAL` and `kept` the indices into it of the
-    string-pulled route's vertices; `guide` the coarse search behind the corridor, if any.
+    `distance` and `predecessor` are Dijkstra's from the goal, except at the `stale` nodes a
+    repair left unsettled, whose distance is only a lower bound; `goal_links` the nodes
+    linked to the goal; `chain` the path from `START` to `GOAL` and `kept` the indices into
+    it of the string-pulled route's vertices; `guide` the coarse search behind the corridor,
+    if any.
     """
 
     positions: Array
@@ -68,6 +70,7 @@ class GridSearch:
     search_of: Index
     distance: Array
     predecessor: Index
+    stale: npt.NDArray[np.bool_]
     goal_links: Index
     goal_link_lengths: Array
     chain: Index
@@ -76,8 +79,8 @@ class GridSearch:
 
     def __post_init__(self) -> None:
         for array in (self.positions, self.searched, self.grid_nodes, self.search_of,
-                      self.distance, self.predecessor, self.goal_links, self.goal_link_lengths,
-                      self.chain, self.kept):
+                      self.distance, self.predecessor, self.stale, self.goal_links,
+                      self.goal_link_lengths, self.chain, self.kept):
             array.flags.writeable = False
 
     def node_points(self, nodes: Index) -> Array:
@@ -221,7 +224,8 @@ def _grid_path(
     if not np.isfinite(distance[START]):
         return None
     search = GridSearch(grid.positions, grid.free, grid_nodes, search_of, distance,
-                        predecessor.astype(np.intp), search_of[goal_links], goal_lengths,
+                        predecessor.astype(np.intp), np.zeros(size, dtype=bool),
+                        search_of[goal_links], goal_lengths,
                         walk_chain(predecessor, START, GOAL), np.zeros(0, dtype=np.intp))
     return search, float(distance[START])
 

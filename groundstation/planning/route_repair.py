@@ -11,6 +11,13 @@ compiled search does it). The new start's distance is then exactly what a search
 whole graph would give, and the new distances and predecessors are the next re-plan's
 memory.
 
+The repair is focused on the start, as LPA* is by its keys: as distances only grow, the
+distance a node had bounds its new one from below, and a first pass settles only the nodes
+of the shadow whose bound is within `DETOUR_M` of the start's (a limited `dijkstra`). The
+nodes it leaves (mostly behind the drone) are kept `stale`, their distance a lower bound,
+and join the next repair's shadow; when the first pass does not reach the start, a second
+one settles them all.
+
 The route is repaired the same way: beyond the point where the new grid path meets the old
 one in the unaffected part, the old route's vertices are kept (their sight lines are checked
 against the new obstacles), and only the part before is string-pulled again.
@@ -19,7 +26,9 @@ The search runs over the nodes the first search used: in a big room that is the 
 the first plan's coarse path. The coarse search is repaired too. When its new path leaves the
 corridor (with room on either side), the corridor grows by the new path's own corridor, as a
 plan from scratch would search it: the added free nodes join the shadow, searched afresh and
-seeded through the same rim, so the route is never longer than the one from scratch. When the
+seeded through the same rim, so the route is never longer than the one from scratch (as
+they may shorten the distances of the others, the bounds of the first pass then come from
+the straight way through their bounding box). When the
 repair does not apply or finds nothing (no path in the corridor, an obstacle removed or
 changed, one near the goal's links, the corridor growing there), the caller plans from
 scratch instead, so `no_path` keeps its meaning.
@@ -69,6 +78,12 @@ _NO_NODE = -9999  # scipy's predecessor for "none"
 # on the shared part of the route, out of the new obstacles' reach: from there the field
 # (the same point obstacles, the same carrot) would retrace it to within about this much.
 REJOIN_M = 0.01
+# A repair first settles only the nodes whose distance can be within this much of the
+# start's lower bound (every distance only grows, so the old one bounds the new from
+# below) or of its distance on the coarse grid: a detour around a sensed box adds well
+# under that. When the start is farther, the repair widens to every node that lost its
+# distance.
+DETOUR_M = 3.0
 # In a big room the repaired coarse path, grown by this many coarse cells, must lie in the
 # fine search's corridor (`global_route.CORRIDOR_CELLS` on either side of the first coarse
 # path), or the corridor grows.
@@ -103,7 +118,7 @@ def repair_route(
     """The route from `start` to the goal of `search` in `workspace`, which is the searched
     workspace with `new_boxes` added; None when the repair does not apply (see the module
     docstring): plan from scratch then."""
-    guide, added = search.guide, None
+    guide, added, estimate_m = search.guide, None, 0.0
     if guide is not None:
         coarse = repair_search(guide.coarse, workspace, new_boxes, start, goal,
                                coarse_params(params))
@@ -118,7 +133,8 @@ def repair_route(
             added = fine_nodes(grown & ~cells, guide.fine_shape)
             cells = grown
         guide = Guide(coarse[0], cells, guide.fine_shape)
-    found = repair_search(search, workspace, new_boxes, start, goal, params, added)
+        estimate_m = float(coarse[0].distance[START])
+    found = repair_search(search, workspace, new_boxes, start, goal, params, added, estimate_m)
     if found is None:
         return None
     repaired, affected = found
@@ -146,10 +162,13 @@ def _free_added(workspace: Workspace, positions: Array, added: npt.NDArray[np.bo
 def repair_search(
     search: GridSearch, workspace: Workspace, new_boxes: Array, start: Array, goal: Array,
     params: PlannerParams, added: npt.NDArray[np.bool_] | None = None,
+    estimate_m: float = 0.0,
 ) -> tuple[GridSearch, npt.NDArray[np.bool_]] | None:
     """`search` repaired for `new_boxes` and the new `start` (its `kept` empty), and the
-    mask of the nodes it had to search again; None when it does not apply. `added`, grid
-    nodes outside the nodes searched so far, joins the search where free."""
+    mask of the nodes whose distance it could not keep; None when it does not apply.
+    `added`, grid nodes outside the nodes searched so far, joins the search where free.
+    `estimate_m`, the start's new distance on a coarser grid, if known, widens the first
+    pass (see `DETOUR_M`)."""
     res = params.grid_resolution_m
     link_reach_m = params.safety_margin_m + params.route_clearance_m + 3.0 * res
     if np.any(box_distance(goal[None, :], new_boxes) <= link_reach_m + params.safety_margin_m):
@@ -162,9 +181,7 @@ def repair_search(
     removed = np.concatenate([search.search_of[blocked], [START]])
     shadow = _shadow(search, removed)
     grid_nodes, search_of = search.grid_nodes, search.search_of
-    distance, predecessor = search.distance, search.predecessor
-    redo = shadow[shadow >= 2]
-    redo = redo[searched.ravel()[grid_nodes[redo - 2]]]
+    lower, predecessor, stale = search.distance, search.predecessor, search.stale
     fresh = np.zeros(0, dtype=np.intp)
     if added is not None:
         joining = _free_added(workspace, search.positions, added, params)
@@ -174,72 +191,117 @@ def repair_search(
         searched |= joining
         # The joining nodes are numbered after the others, which keep their numbers.
         joined = np.flatnonzero(joining)
-        fresh = np.arange(len(distance), len(distance) + len(joined))
+        fresh = np.arange(len(lower), len(lower) + len(joined))
         grid_nodes = np.concatenate([grid_nodes, joined])
         search_of = search_of.copy()
         search_of[joined] = fresh
-        distance = np.concatenate([distance, np.full(len(fresh), np.inf)])
+        lower = np.concatenate([lower, np.full(len(fresh), np.inf)])
         predecessor = np.concatenate([predecessor, np.full(len(fresh), _NO_NODE)])
-        redo = np.concatenate([redo, fresh])
-    affected = np.zeros(len(distance), dtype=bool)
-    affected[shadow] = True
-    affected[fresh] = True
+        stale = np.concatenate([stale, np.zeros(len(fresh), dtype=bool)])
     free = searched.ravel()
-    # Edges of the shadow: to its own nodes once (forward moves), to its rim from any side.
-    heads: list[Index] = []
-    tails: list[Index] = []
-    lengths: list[Array] = []
-    cell = grid_nodes[redo - 2]
-    i, j = np.divmod(cell, ny)
-    for dx, dy in _ALL_MOVES:
-        inside = (i + dx >= 0) & (i + dx < nx) & (j + dy >= 0) & (j + dy < ny)
-        head = redo[inside]
-        tail_cell = cell[inside] + dx * ny + dy
-        on = free[tail_cell]
-        head, tail = head[on], search_of[tail_cell[on]]
-        keep = ~affected[tail] | ((dx, dy) in _FORWARD)
-        heads.append(head[keep])
-        tails.append(tail[keep])
-        lengths.append(np.full(int(keep.sum()), res * float(np.hypot(dx, dy))))
+    # The nodes without an exact distance: the shadow, the stale, the joining ones. When
+    # nodes are only removed, distances only grow, so the distance each had bounds its new
+    # one from below. Nodes joining can shorten them: a way through those is at least the
+    # way to their bounding box and on from the one nearest to the goal, straight.
+    unsettled = stale.copy()
+    unsettled[shadow] = True
+    unsettled[fresh] = True
+    unsettled[removed] = False
+    affected = unsettled.copy()
+    affected[removed] = True
+    region = np.flatnonzero(unsettled)
+    if len(fresh):
+        points = search.positions.reshape(-1, 2)
+        joined_points = points[grid_nodes[fresh - 2]]
+        around = np.concatenate([joined_points.min(axis=0), joined_points.max(axis=0)])
+        on_from = np.hypot(*(joined_points - goal).T).min()
+        lower = lower.copy()
+        lower[region] = np.minimum(lower[region], on_from + box_distance(
+            points[grid_nodes[region - 2]], around[None, :])[:, 0])
     start_links, start_lengths = links(workspace, Grid(search.positions, searched), start, params)
-    goal_links = search.goal_links
-    shadow_goal = affected[goal_links] & free[grid_nodes[goal_links - 2]]  # goal links in redo
-    heads += [np.full(len(start_links), START), goal_links[shadow_goal]]
-    tails += [search_of[start_links], np.full(int(shadow_goal.sum()), GOAL)]
-    lengths += [start_lengths, search.goal_link_lengths[shadow_goal]]
-    head, tail, length = np.concatenate(heads), np.concatenate(tails), np.concatenate(lengths)
-    # The rim: unaffected grid nodes next to the shadow, entering with their distance.
-    tail_is_rim = (tail >= 2) & ~affected[tail]
-    rim = np.unique(tail[tail_is_rim])
-    rim = rim[np.isfinite(distance[rim])]
-    keep = ~tail_is_rim | np.isfinite(distance[tail])  # a rim tail is one of `rim`
-    head, tail, length = head[keep], tail[keep], length[keep]
-    local_of = np.full(len(distance), -1, dtype=np.intp)
-    global_of = np.concatenate([redo, rim, [START, GOAL]])
-    local_of[global_of] = np.arange(len(global_of))
-    top = len(global_of) - 1  # the goal node, as the super goal over the rim
-    rows = np.concatenate([local_of[head], local_of[rim]])
-    cols = np.concatenate([local_of[tail], np.full(len(rim), top)])
-    weights = np.concatenate([length, distance[rim]])
-    # The sparse graph drops explicit zeros: a zero-length link (a node on the goal) is kept.
-    graph = coo_matrix((np.maximum(weights, 1e-12), (rows, cols)),
-                       shape=(top + 1, top + 1)).tocsr()
-    sub_distance, sub_predecessor = dijkstra(graph, directed=False, indices=top,
-                                             return_predecessors=True)
-    if not np.isfinite(sub_distance[top - 1]):
+    start_links = search_of[start_links]
+    if len(start_links) == 0:
         return None
-    new_distance = distance.copy()
-    new_predecessor = predecessor.copy()
-    new_distance[removed] = np.inf
-    new_predecessor[removed] = _NO_NODE
-    redone = np.concatenate([redo, [START]])
-    local = np.concatenate([np.arange(len(redo)), [top - 1]])
-    new_distance[redone] = sub_distance[local]
-    new_predecessor[redone] = np.where(sub_predecessor[local] < 0, _NO_NODE,
-                                       global_of[np.maximum(sub_predecessor[local], 0)])
+    cell_of_region = grid_nodes[region - 2]
+    goal_links = search.goal_links
+
+    def settle(limit_m: float) -> tuple[Array, Index, npt.NDArray[np.bool_]] | None:
+        """Distances, predecessors and stale mask with every node of the region within
+        `limit_m` of the goal settled, or None when the start is not."""
+        within = lower[region] <= limit_m
+        redo = region[within]
+        in_redo = np.zeros(len(lower), dtype=bool)
+        in_redo[redo] = True
+        # Edges of the nodes to settle: to each other once (forward moves), to the settled
+        # rim from any side, none to the region's nodes beyond the limit.
+        heads: list[Index] = []
+        tails: list[Index] = []
+        lengths: list[Array] = []
+        cell = cell_of_region[within]
+        i, j = np.divmod(cell, ny)
+        for dx, dy in _ALL_MOVES:
+            inside = (i + dx >= 0) & (i + dx < nx) & (j + dy >= 0) & (j + dy < ny)
+            head = redo[inside]
+            tail_cell = cell[inside] + dx * ny + dy
+            on = free[tail_cell]
+            head, tail = head[on], search_of[tail_cell[on]]
+            keep = np.where(in_redo[tail], (dx, dy) in _FORWARD, ~unsettled[tail])
+            heads.append(head[keep])
+            tails.append(tail[keep])
+            lengths.append(np.full(int(keep.sum()), res * float(np.hypot(dx, dy))))
+        linked = in_redo[start_links] | ~unsettled[start_links]
+        to_goal = in_redo[goal_links]
+        heads += [np.full(int(linked.sum()), START), goal_links[to_goal]]
+        tails += [start_links[linked], np.full(int(to_goal.sum()), GOAL)]
+        lengths += [start_lengths[linked], search.goal_link_lengths[to_goal]]
+        head, tail, length = np.concatenate(heads), np.concatenate(tails), np.concatenate(lengths)
+        # The rim: settled grid nodes next to those, entering with their distance.
+        tail_is_rim = (tail >= 2) & ~unsettled[tail]
+        keep = ~tail_is_rim | (np.isfinite(lower[tail]) & (lower[tail] <= limit_m))
+        head, tail, length = head[keep], tail[keep], length[keep]
+        rim = np.unique(tail[tail_is_rim[keep]])
+        local_of = np.full(len(lower), -1, dtype=np.intp)
+        global_of = np.concatenate([redo, rim, [START, GOAL]])
+        local_of[global_of] = np.arange(len(global_of))
+        top = len(global_of) - 1  # the goal node, as the super goal over the rim
+        rows = np.concatenate([local_of[head], local_of[rim]])
+        cols = np.concatenate([local_of[tail], np.full(len(rim), top)])
+        weights = np.concatenate([length, lower[rim]])
+        # The sparse graph drops explicit zeros: a zero-length link (a node on the goal) is
+        # kept.
+        graph = coo_matrix((np.maximum(weights, 1e-12), (rows, cols)),
+                           shape=(top + 1, top + 1)).tocsr()
+        sub_distance, sub_predecessor = dijkstra(graph, directed=False, indices=top,
+                                                 return_predecessors=True, limit=limit_m)
+        if not np.isfinite(sub_distance[top - 1]):
+            return None
+        new_distance = lower.copy()
+        new_predecessor = predecessor.copy()
+        new_distance[removed] = np.inf
+        new_predecessor[removed] = _NO_NODE
+        new_predecessor[region] = _NO_NODE
+        # A node left beyond the limit keeps a lower bound: the limit, or what it had.
+        local = np.concatenate([np.arange(len(redo)), [top - 1]])
+        done = np.isfinite(sub_distance[local])
+        redone = np.concatenate([redo, [START]])[done]
+        new_distance[redo] = limit_m
+        new_distance[redone] = sub_distance[local[done]]
+        new_predecessor[redone] = np.where(sub_predecessor[local[done]] < 0, _NO_NODE,
+                                           global_of[np.maximum(sub_predecessor[local[done]], 0)])
+        new_stale = unsettled.copy()
+        new_stale[redone[redone >= 2]] = False
+        return new_distance, new_predecessor, new_stale
+
+    # First only the nodes within a detour of the start's lower bound (or of the estimate);
+    # all when that does not reach the start (a box that closed a passage).
+    bound_m = max(float(np.min(start_lengths + lower[start_links])), estimate_m)
+    settled = settle(bound_m + DETOUR_M) or settle(np.inf)
+    if settled is None:
+        return None
+    new_distance, new_predecessor, new_stale = settled
     chain = walk_chain(new_predecessor, START, GOAL)
     return GridSearch(search.positions, searched, grid_nodes, search_of, new_distance,
-                      new_predecessor, goal_links, search.goal_link_lengths, chain,
+                      new_predecessor, new_stale, goal_links, search.goal_link_lengths, chain,
                       np.zeros(0, dtype=np.intp)), affected
 
 

@@ -5,10 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from groundstation.planning.geometry import boxes_array
+from groundstation.planning.global_route import START, Grid, _grid_path
 from groundstation.planning.params import PlannerParams
 from groundstation.planning.planner import PlanResult, plan_path
 from groundstation.planning.replanning import navigate
-from groundstation.scenario import Obstacle
+from groundstation.planning.route_repair import DETOUR_M, _shadow, repair_search
+from groundstation.scenario import Obstacle, Room
 from tests.planning.random_rooms import SENSING_RANGE_M, RandomRoom, random_room
 
 PARAMS = PlannerParams()
@@ -94,3 +97,52 @@ def test_a_repair_whose_coarse_path_leaves_the_corridor_grows_it_instead_of_star
             assert repaired.grid_length_m <= scratch.grid_length_m + 1e-9
             assert repaired.path_length_m <= 1.03 * scratch.path_length_m
     assert grown
+
+
+@pytest.mark.parametrize(("side_m", "seed", "boxes"), [(7.0, 0, 20), (10.0, 5, 35)])
+def test_after_each_repair_settled_nodes_are_exact_and_stale_ones_bound_from_below(
+        side_m: float, seed: int, boxes: int) -> None:
+    rr = random_room(side_m, seed, boxes)
+    stale = 0
+    for previous, known, start in _replans(rr):
+        repaired = plan_path(rr.room, known, start, rr.goal, PARAMS, previous=previous)
+        assert repaired.memory is not None
+        search = repaired.memory.search
+        # A search from scratch over the same grid nodes. Its nodes whose way to the goal
+        # runs through the start (two links to it) are left out: a repair only gives the
+        # start's own links to the nodes it settles.
+        found = _grid_path(repaired.memory.workspace, Grid(search.positions, search.searched),
+                           np.array(start), np.array(rr.goal), PARAMS)
+        assert found is not None
+        scratch = found[0]
+        via_start = np.zeros(len(scratch.distance), dtype=bool)
+        via_start[_shadow(scratch, np.array([START]))] = True
+        nodes = np.arange(2, len(search.distance))
+        nodes = nodes[search.searched.ravel()[search.grid_nodes[nodes - 2]]]
+        theirs = scratch.search_of[search.grid_nodes[nodes - 2]]
+        nodes, theirs = nodes[~via_start[theirs]], theirs[~via_start[theirs]]
+        exact, mine = scratch.distance[theirs], search.distance[nodes]
+        settled = ~search.stale[nodes]
+        np.testing.assert_allclose(mine[settled], exact[settled], rtol=0.0, atol=1e-9)
+        assert np.all(mine[~settled] <= exact[~settled] + 1e-9)
+        stale += int((~settled).sum())
+    assert stale  # some nodes were left beyond a first pass's limit
+
+
+def test_a_box_that_closes_the_way_makes_the_repair_search_past_its_first_limit() -> None:
+    room = Room(0.0, 8.0, 0.0, 8.0)
+    # A wall across the room with a door on the short way and another far up.
+    wall = [Obstacle(3.8, 0.0, 0.4, 3.5), Obstacle(3.8, 4.5, 0.4, 2.5)]
+    plug = Obstacle(3.8, 3.5, 0.4, 1.0)
+    start, goal = (1.0, 1.0), (7.0, 1.0)
+    first = plan_path(room, wall, start, goal, PARAMS)
+    assert first.memory is not None
+    new_boxes = boxes_array([plug])
+    found = repair_search(first.memory.search, first.memory.workspace.adding(new_boxes),
+                          new_boxes, np.array(start), np.array(goal), PARAMS)
+    assert found is not None
+    repaired, _ = found
+    scratch = plan_path(room, [*wall, plug], start, goal, PARAMS)
+    assert scratch.reached
+    assert repaired.distance[START] == pytest.approx(scratch.grid_length_m, abs=1e-9)
+    assert repaired.distance[START] > first.grid_length_m + DETOUR_M
