@@ -18,6 +18,7 @@ the flight ended. The runtime reads nothing else of it.
            while none clears it (flight/traffic.py), then on
     FOLLOW --arrived--> HOVER --arrival_hover_s--> LANDING --landed--> LANDED
     FOLLOW --no nearer the goal for stuck_after_s--> NO_PATH (no re-plans until a new goal)
+    NO_PATH (a plan that failed) --sensed cells seen empty again--> re-plan --> FOLLOW
     NO_PATH --no_path_land_after_s--> LANDING;  any airborne phase --safety LAND--> LANDING
     any supervised phase --the plant parts from eq. (1) (flight/health.py)--> HOVER for
            abort_hover_s --> LANDING (`model_mismatch`)
@@ -199,6 +200,7 @@ class FlightCore:
         self._request: Request | None = None
         self._path_changed = False
         self._obstacles_changed = False
+        self._space_freed = False  # this tick's sweeps emptied occupied cells of the map
         self._done = False
         self._link_connected = True
         self._path_length_m = 0.0
@@ -212,7 +214,7 @@ class FlightCore:
         """One control tick at `inputs.now_s`."""
         now = inputs.now_s
         self._events, self._request, self._asked = [], None, None
-        self._path_changed = self._obstacles_changed = False
+        self._path_changed = self._obstacles_changed = self._space_freed = False
         self._link(inputs.link_connected, now)
         self._absorb_telemetry(inputs)
         newest_fix_s = self._absorb_fixes(inputs.fixes)
@@ -334,6 +336,7 @@ class FlightCore:
     def _absorb_ranges(self, inputs: TickInputs, peers: Sequence[MovingObstacle]) -> None:
         sensing = self.phase in (Phase.ALTITUDE, Phase.FOLLOW, Phase.HOVER, Phase.NO_PATH)
         estimate = self._estimate
+        freed = self.navigator.obstacle_map.freed
         for sweep in inputs.ranges:
             pose = self.estimator.pose_at(sweep.time_s)
             if not sensing or estimate is None or not estimate.fresh or pose is None:
@@ -343,6 +346,7 @@ class FlightCore:
             turn = self.estimator.turn_rate_at(sweep.time_s)
             if self.navigator.sense(pose, sweep, peers, turn):
                 self._obstacles_changed = True
+        self._space_freed = self.navigator.obstacle_map.freed > freed
 
     def _on_action(self, result: ActionResult, now: float) -> None:
         if result.kind == "takeoff":
@@ -538,6 +542,9 @@ class FlightCore:
                 and self.status is not None \
                 and self.navigator.blocked(self.status.previous_waypoint):
             self._plan(now, "replan")
+        if self.phase is Phase.NO_PATH and self._space_freed and not self._recovering \
+                and self._pending is None and self.experiment is None:
+            self._plan(now, "replan")  # what blocked the plan may have gone
         if self._flying_on and estimate is not None and (
                 self._pending is None or self._blocked_ahead((estimate.x_m, estimate.y_m))):
             self._flying_on = False  # answered, or the old path's clear lead is used up

@@ -34,8 +34,9 @@ from groundstation.scenario import Room, Scenario
 from groundstation.types import RangeReading
 
 PathReason = Literal["plan", "replan", "goal", "recover", "traffic"]
-"""Why a path was designed: "plan" (the first), "replan" (around a sensed obstacle), "goal"
-(an operator's new goal), "recover" (from where a failsafe left the drone) or "traffic"
+"""Why a path was designed: "plan" (the first), "replan" (the sensed map changed: an obstacle
+in the way, or, from NO_PATH, room freed), "goal" (an operator's new goal), "recover" (from
+where a failsafe left the drone) or "traffic"
 (around the predictions of moving obstacles and other vehicles): the `reason` of the bus's
 path payload."""
 

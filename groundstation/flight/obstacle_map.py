@@ -11,6 +11,16 @@ spans the hits its cells received, not the whole cells: a face seen at x = 2.8 m
 the walls or on obstacles already known (within `known_margin_m` of them, which absorbs the
 range quantisation and the pose error) are ignored: those are in the map already.
 
+A place can empty too. A cell whose every hit steady sweeps (`SeenClear`, as the range
+tracks judge) saw through, `clear_sweeps` times with no hit in between, is cleared: an
+object that left without being found moving (a cart pushed away, a person who stood, came
+too close head-on, or walked off before the tracks could tell) leaves no box behind, which
+would keep the drone from a free place or hold it inside a safety region that is not there.
+Only the central `clear_share` of a sector judges: a sector reports its nearest ray, and a
+place by a sector's edge, between its outer ray and the next sector, may be a face's end
+that no ray met. Places up to `clear_edge_m` (a few sigmas of the range noise) short of the
+range's end are judged: a drone held by an object stops with it near the end of its range.
+
 Obstacles that move are not boxes: the other hits of each scan go to the range tracker
 (`flight.range_tracks`), and a track found moving is a `MovingObstacle` (`moving`). Its hits
 from then on stay out of the grid, and those it put there before it was found moving are
@@ -41,6 +51,9 @@ class ObstacleMapParams:
     known_margin_m: float = 0.1  # hits this close to a wall or a known obstacle are it
     min_thickness_m: float = 0.02  # a box of hits on one face is at least this thick
     peer_margin_m: float = 0.1  # hits this close to a peer's predicted disc are the peer
+    clear_sweeps: int = 3  # steady sweeps that see through a cell's hits, none hit, clear it
+    clear_share: float = 0.67  # the central share of a sector that judges a place clear
+    clear_edge_m: float = 0.05  # places this near the range's end are not judged clear
     tracks: RangeTrackParams = field(default_factory=RangeTrackParams)
 
     def __post_init__(self) -> None:
@@ -49,6 +62,9 @@ class ObstacleMapParams:
         require(self.min_hits >= 1, "min_hits", "must be at least 1")
         require(self.known_margin_m >= 0, "known_margin_m", "must not be negative")
         require(self.peer_margin_m >= 0, "peer_margin_m", "must not be negative")
+        require(self.clear_sweeps >= 1, "clear_sweeps", "must be at least 1")
+        require(0 < self.clear_share <= 1, "clear_share", "must be in (0, 1]")
+        require(self.clear_edge_m >= 0, "clear_edge_m", "must not be negative")
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,7 +97,10 @@ class ObstacleMap:
         # The extent of the hits each cell received: lower (x, y) and upper (x, y).
         self._low = np.full((*self._shape, 2), np.inf)
         self._high = np.full((*self._shape, 2), -np.inf)
+        # Steady sweeps in a row that saw through every hit of the cell.
+        self._seen_through = np.zeros(self._shape, dtype=np.int32)
         self.ignored = 0  # hits on walls, known obstacles or non-finite
+        self.freed = 0  # occupied cells emptied: a track's, or seen through (room again)
         self.tracker = RangeTracker(self.params.tracks)
         # The grid hits each track gave before it was found moving, per cell: taken back out.
         self._given: dict[int, Counter[tuple[int, int]]] = {}
@@ -96,7 +115,8 @@ class ObstacleMap:
         `turn_radps`, how fast the drone turned then (a sweep turning faster than the
         tracks' `steady_turn_radps` is placed too loosely to tell what moves).
 
-        Returns True when the set of occupied cells changed (a re-plan may be needed).
+        Returns True when the set of occupied cells changed (a re-plan may be needed);
+        `freed` counts the occupied cells emptied.
         """
         placed = []  # the hits in the room frame
         for bearing_rad, distance_m in hits:
@@ -115,6 +135,7 @@ class ObstacleMap:
         labels, turned = self.tracker.update(np.array(fresh).reshape(-1, 2), time_s,
                                              (x_m, y_m, yaw_rad), seen if steady else None)
         changed = False
+        hit_now = np.zeros(self._shape, dtype=bool)
         for (hx, hy), number in zip(fresh, labels, strict=True):
             if self.tracker.tracks[number].moving:
                 continue
@@ -122,6 +143,7 @@ class ObstacleMap:
             j = int((hy - self.room.y_m) / self.params.cell_m)
             self._given.setdefault(number, Counter())[(i, j)] += 1
             self._hits[i, j] += 1
+            hit_now[i, j] = True
             self._low[i, j] = np.minimum(self._low[i, j], (hx, hy))
             self._high[i, j] = np.maximum(self._high[i, j], (hx, hy))
             if not self._occupied[i, j] and self._hits[i, j] >= self.params.min_hits:
@@ -129,6 +151,9 @@ class ObstacleMap:
                 changed = True
         for number in turned:
             changed |= self._take_back(self._given.pop(number, Counter()))
+        self._seen_through[hit_now] = 0
+        if seen is not None and steady:
+            changed |= self._clear_seen_through((x_m, y_m, yaw_rad), seen, ~hit_now)
         for number in set(self._given) - set(self.tracker.tracks):
             del self._given[number]  # a static object's track gone stale: its hits stay
         return changed
@@ -147,8 +172,41 @@ class ObstacleMap:
                 self._low[i, j], self._high[i, j] = np.inf, -np.inf
             if self._occupied[i, j] and self._hits[i, j] < self.params.min_hits:
                 self._occupied[i, j] = False
+                self.freed += 1
                 freed = True
         return freed
+
+    def _clear_seen_through(self, pose: tuple[float, float, float], seen: SeenClear,
+                            judged: np.ndarray) -> bool:
+        """Count the sweep against each `judged` cell with hits whose hits it saw through
+        (all four corners of their extent), and clear the cells seen through
+        `clear_sweeps` times; True when an occupied cell was cleared."""
+        cells = np.argwhere((self._hits > 0) & judged)
+        if len(cells) == 0:
+            return False
+        i, j = cells.T
+        low, high = self._low[i, j], self._high[i, j]
+        corners = np.stack([low, high, np.column_stack([low[:, 0], high[:, 1]]),
+                            np.column_stack([high[:, 0], low[:, 1]])], axis=1)
+        tracks = self.params.tracks
+        through = seen.through(pose, corners.reshape(-1, 2), tracks.through_m,
+                               self.params.clear_edge_m, self.params.clear_share)
+        i, j = cells[through.reshape(-1, 4).all(axis=1)].T
+        self._seen_through[i, j] += 1
+        done = self._seen_through[i, j] >= self.params.clear_sweeps
+        i, j = i[done], j[done]
+        if len(i) == 0:
+            return False
+        freed = int(self._occupied[i, j].sum())
+        self.freed += freed
+        self._hits[i, j] = 0
+        self._seen_through[i, j] = 0
+        self._occupied[i, j] = False
+        self._low[i, j], self._high[i, j] = np.inf, -np.inf
+        for given in self._given.values():  # a track later found moving takes back the rest
+            for cell in zip(i.tolist(), j.tolist(), strict=True):
+                given.pop(cell, None)
+        return freed > 0
 
     def boxes(self) -> list[Box]:
         """The occupied cells merged into rectangles spanning their hits."""

@@ -87,17 +87,18 @@ class SeenClear:
                    sweep.sector_width_rad, sweep.max_range_m)
 
     def through(self, pose: tuple[float, float, float], points: np.ndarray,
-                beyond_m: float, edge_m: float) -> np.ndarray:
+                beyond_m: float, edge_m: float, inner_share: float = 1.0) -> np.ndarray:
         """(N,) whether the sweep from `pose` saw through each room point: the sector it
         lies in saw nothing, or something more than `beyond_m` further (points out of the
-        field of view or within `edge_m` of the range's end: not seen)."""
+        field of view or within `edge_m` of the range's end: not seen). With `inner_share`
+        below 1, only that central share of each sector's width judges."""
         x_m, y_m, yaw_rad = pose
         offset = points - (x_m, y_m)
         distance = np.hypot(*offset.T)
         bearing = np.arctan2(offset[:, 1], offset[:, 0]) - yaw_rad
         # Which sector each point lies in (wrapped angle differences), if any.
         apart = np.abs(np.angle(np.exp(1j * (bearing[:, None] - self.bearings_rad[None, :]))))
-        inside = apart <= self.sector_width_rad / 2
+        inside = apart <= inner_share * self.sector_width_rad / 2
         seen = self.distances_m[None, :] > distance[:, None] + beyond_m
         in_range = distance < self.max_range_m - edge_m
         through: np.ndarray = np.any(inside & seen, axis=1) & in_range

@@ -1,6 +1,6 @@
-"""Range objects that move become tracks with their velocity, static boxes do not, and a
-walking box leaves no trail of boxes in the static map. The sweeps are the emulator's own
-range sensor's (sim_bridge.range_sensor) over its world with a box that walks."""
+"""Range objects that move become tracks with their velocity, static boxes do not, a walking
+box leaves no trail of boxes in the static map, and neither does one taken away unseen. The
+sweeps are the emulator's own range sensor's (sim_bridge.range_sensor) over its world."""
 
 from __future__ import annotations
 
@@ -217,3 +217,48 @@ def test_clusters_are_chains_of_near_hits() -> None:
     points = np.array([[0.0, 0.0], [0.15, 0.0], [0.3, 0.0], [1.0, 0.0], [0.45, 0.1]])
     groups = clusters(points, gap_m=0.2)
     assert [g.tolist() for g in groups] == [[0, 1, 2, 4], [3]]
+
+
+def scan_into(omap: ObstacleMap, world: World, pose_at: PoseAt, from_s: float,
+              duration_s: float) -> None:
+    """Steady sweeps of `world` at SCAN_HZ from `from_s` for `duration_s` into `omap`."""
+    scanner = sensor(world)
+    for k in range(int(duration_s * SCAN_HZ)):
+        t = from_s + k / SCAN_HZ
+        pose = pose_at(t)
+        reading = as_reading(scanner.scan(pose, t), t)
+        omap.add_scan(pose.x_m, pose.y_m, pose.yaw_rad, reading.hits(), time_s=t,
+                      seen=SeenClear.of(reading))
+
+
+def test_a_box_taken_away_unseen_moving_leaves_no_box_once_seen_through() -> None:
+    """A cart pushed out of sight between two sweeps is never a moving track: its cells are
+    cleared once steady sweeps see through them (3 sweeps), and count as freed."""
+    cart = WorldBox(1.3, 1.5, 1.7, 2.0)
+    omap = ObstacleMap(Box(0.0, 0.0, 3.5, 3.5), known=[])
+    here = hover(0.5, 1.75, 0.0)
+    scan_into(omap, World(ROOM, (cart,), (False,)), here, 0.0, 2.0)
+    assert omap.boxes() and omap.freed == 0
+    scan_into(omap, World(ROOM, (), ()), here, 2.0, 0.2)
+    assert omap.boxes()  # two sweeps through it: not yet
+    scan_into(omap, World(ROOM, (), ()), here, 2.2, 0.2)
+    assert omap.boxes() == [] and omap.freed > 0
+
+
+@pytest.mark.parametrize("lateral_m", [0.3, 0.6])
+def test_a_static_box_flown_past_keeps_its_faces(lateral_m: float) -> None:
+    """Flown past at 0.4 m/s facing along the way, the box is seen ever more obliquely and
+    then from its side; what the sweeps see through never clears a place it stands on."""
+    box = WorldBox(1.5, 1.0, 1.9, 1.4)
+    world = World(ROOM, (box,), (False,))
+    omap = ObstacleMap(Box(0.0, 0.0, 3.5, 3.5), known=[])
+
+    def past(t: float) -> Pose:
+        return Pose(1.5 - lateral_m, 0.2 + 0.4 * t, 1.2, yaw_rad=math.pi / 2)
+
+    scan_into(omap, world, past, 0.0, 6.0)
+    boxes = omap.boxes()
+    assert any(b.x_m <= 1.55 and b.y_m < 1.35 and b.y_m + b.depth_m > 1.05 for b in boxes)
+    for b in boxes:  # every box is on the true one (to the range noise)
+        assert b.x_m >= 1.4 and b.x_m + b.width_m <= 2.0
+        assert b.y_m >= 0.9 and b.y_m + b.depth_m <= 1.5

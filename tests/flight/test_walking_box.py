@@ -82,3 +82,26 @@ async def test_a_drone_hovering_on_its_goal_steps_aside_from_a_box_walking_at_it
     # Out of the box's line: where it went is off y = 1.75 m by more than both half-widths.
     last = stepped[-1]["details"]
     assert abs(last["y_m"] - 1.75) > 0.2 + 0.2
+
+
+async def test_a_box_standing_on_the_goal_then_leaving_lets_the_drone_on(tmp_path: Path) -> None:
+    """A cart stands on the goal: the drone senses it, finds no path (NO_PATH) and holds.
+    The cart is pushed off at 0.8 m/s, too briefly in view to be tracked as moving; the
+    sweeps see through where it stood, the map frees those cells, and the drone plans
+    again and lands on the goal instead of giving up."""
+    text = SCENARIO.read_text()
+    for old, new in (("path = [[1.9, 0.35], [1.9, 3.15]]", "path = [[3.0, 1.75], [3.0, 3.1]]"),
+                     ("speed_mps = 0.3\nstart_s = 3.0\n", "speed_mps = 0.8\nstart_s = 13.0\n")):
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "cart_on_the_goal.toml"
+    path.write_text(text)
+    flown = await fly_lockstep(tmp_path, path)
+    score = flown.emulator.sim.score()
+    assert score["reached_goal"] and score["collisions"] == 0, score
+    phases = [r["message"] for r in flown.records if r["kind"] == "event"
+              and r["message"].startswith(("no_path:", "follow:"))]
+    assert phases[0].startswith("follow: path 1") and phases[1].startswith("no_path:")
+    assert phases[2].startswith("follow: path 2 (replan)")
+    assert flown.mission.navigator.obstacle_map.freed > 0
+    assert flown.mission.navigator.sensed == ()
