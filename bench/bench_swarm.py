@@ -15,6 +15,9 @@ CPU per vehicle (process CPU seconds over the vehicles, per simulated second flo
 `--truth-fed` gives each ground station fixes from its vehicle's true pose instead of
 reading the floor's tiles: the planning and traffic figures without the localization's cost
 (most of a seed's time), so that 20 seeds fit in a sitting; the default reads the tiles.
+`--sensor-fov 360` gives every vehicle an all-round range sensor (72 sectors) instead of the
+emulator's front-facing 90 degrees: a box walking at a hovering drone from behind or the
+side is seen only so.
 """
 
 from __future__ import annotations
@@ -75,8 +78,9 @@ def _spread(rng: random.Random, n: int, avoid: list[tuple[float, float, float]]
     return points
 
 
-def scenario_text(seed: int, vehicles: int, *, ghosts: bool) -> str:
-    """The seed's room: fixed boxes, boxes walking loops, and the vehicles' missions."""
+def scenario_text(seed: int, vehicles: int, *, ghosts: bool, fov_deg: float = 90.0) -> str:
+    """The seed's room: fixed boxes, boxes walking loops, and the vehicles' missions, each
+    with a range sensor of `fov_deg`."""
     rng = random.Random(seed)
     lines = [f'name = "swarm_{seed}{"_alone" if ghosts else ""}"',
              f"[room]\nx_min_m = 0.0\nx_max_m = {ROOM_M}\ny_min_m = 0.0\ny_max_m = {ROOM_M}",
@@ -98,7 +102,9 @@ def scenario_text(seed: int, vehicles: int, *, ghosts: bool) -> str:
     for i, (start, goal) in enumerate(zip(starts, goals, strict=True)):
         lines.append(f'[[vehicles]]\nname = "d{i:02d}"\nstart = [{start[0]}, {start[1]}]\n'
                      f"goal = [{goal[0]}, {goal[1]}]" + ("\nsolid = false" if ghosts else ""))
-    return "\n\n".join(lines) + "\n" + PATTERN
+    sensor = (f"[sim.range_sensor]\nfov_deg = {fov_deg}\n"
+              f"sectors = {max(1, min(72, round(18 * fov_deg / 90.0)))}\n")
+    return "\n\n".join(lines) + "\n" + PATTERN + "\n" + sensor
 
 
 class Deaf(MemoryBus):
@@ -136,12 +142,13 @@ async def _fly(path: Path, *, alone: bool, truth_fed: bool) -> dict[str, Any]:
             "cpu_per_vehicle": cpu_s / len(flights) / max(score["sim_time_s"], 1e-9)}
 
 
-def one_seed(seed: int, vehicles: int, *, truth_fed: bool) -> dict[str, Any]:
+def one_seed(seed: int, vehicles: int, *, truth_fed: bool, fov_deg: float = 90.0
+             ) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as folder:
         runs = {}
         for alone in (False, True):
             path = Path(folder) / f"swarm_{seed}_{alone}.toml"
-            path.write_text(scenario_text(seed, vehicles, ghosts=alone))
+            path.write_text(scenario_text(seed, vehicles, ghosts=alone, fov_deg=fov_deg))
             runs[alone] = asyncio.run(_fly(path, alone=alone, truth_fed=truth_fed))
     together, alone_run = runs[False], runs[True]
     both = [n for n in together["arrived"] if n in alone_run["arrived"]]
@@ -173,11 +180,14 @@ def main() -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--truth-fed", action="store_true",
                         help="fixes from the true poses instead of the tiles (see above)")
+    parser.add_argument("--sensor-fov", type=float, default=90.0, metavar="DEG",
+                        help="every vehicle's range sensor's field of view (see above)")
     args = parser.parse_args()
     rows = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         try:
-            row = one_seed(seed, args.vehicles, truth_fed=args.truth_fed)
+            row = one_seed(seed, args.vehicles, truth_fed=args.truth_fed,
+                           fov_deg=args.sensor_fov)
         except ConfigError as exc:  # a drawn room the scenario checks refuse
             print(f"seed {seed}: skipped ({exc})", file=sys.stderr)
             continue
