@@ -111,8 +111,10 @@ def test_the_stamps_are_the_virtual_clock(flown: Flight) -> None:
         assert frame.stamp_s - epoch_s == pytest.approx(frame.fields["time_boot_ms"] / 1000,
                                                         abs=2e-3)
     flight_time_s = flown.records[-1]["flight_time_s"]
-    # (the last frame may fall on the last tick: the span can equal the flight time)
-    assert flight_time_s - 1e-6 <= stamps[-1] - stamps[0] < flight_time_s + 10.0
+    # (the last frame may fall on the last tick: the span can equal the flight time; the
+    # stamps are whole microseconds, each cut down, read back as floats near 1.8e9 s, so
+    # such a span may come out a microsecond short, and a float's step more)
+    assert flight_time_s - 2e-6 <= stamps[-1] - stamps[0] < flight_time_s + 10.0
     assert abs(stamps[0] - flown.header["unix_time_s"]) < 60.0  # a Unix time, as MAVProxy's
 
 
