@@ -97,7 +97,7 @@ class ObstacleMap:
         # The extent of the hits each cell received: lower (x, y) and upper (x, y).
         self._low = np.full((*self._shape, 2), np.inf)
         self._high = np.full((*self._shape, 2), -np.inf)
-        # Steady sweeps in a row that saw through every hit of the cell.
+        # Steady sweeps that saw through every hit of the cell since it was last hit.
         self._seen_through = np.zeros(self._shape, dtype=np.int32)
         self.ignored = 0  # hits on walls, known obstacles or non-finite
         self.freed = 0  # occupied cells emptied: a track's, or seen through (room again)
