@@ -34,6 +34,7 @@ def test_a_re_planning_flight_keeps_the_planner_off_the_tick(
     print(f"plans up to {slowest_plan_ms:.1f} ms; tick compute max {compute_ms.max():.1f} ms; "
           f"lateness p99 {np.percentile(lateness_ms, 99):.2f} ms")
     # The planner's runs are not in any tick (before: the slowest tick carried the slowest
-    # plan), and the ticks keep their deadlines.
-    assert slowest_plan_ms > 10.0 and compute_ms.max() < slowest_plan_ms
+    # plan), and the ticks keep their deadlines. (Since issue 18 this room's slowest plan
+    # takes 10-16 ms, a tick's work up to about 8.)
+    assert slowest_plan_ms > 5.0 and compute_ms.max() < slowest_plan_ms
     assert float(np.percentile(lateness_ms, 99)) < 10.0
