@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,17 +93,37 @@ class SeenClear:
         lies in saw nothing, or something more than `beyond_m` further (points out of the
         field of view or within `edge_m` of the range's end: not seen). With `inner_share`
         below 1, only that central share of each sector's width judges."""
-        x_m, y_m, yaw_rad = pose
-        offset = points - (x_m, y_m)
-        distance = np.hypot(*offset.T)
-        bearing = np.arctan2(offset[:, 1], offset[:, 0]) - yaw_rad
-        # Which sector each point lies in (wrapped angle differences), if any.
-        apart = np.abs(np.angle(np.exp(1j * (bearing[:, None] - self.bearings_rad[None, :]))))
-        inside = apart <= inner_share * self.sector_width_rad / 2
-        seen = self.distances_m[None, :] > distance[:, None] + beyond_m
-        in_range = distance < self.max_range_m - edge_m
-        through: np.ndarray = np.any(inside & seen, axis=1) & in_range
+        through: np.ndarray = seen_through([(pose, self)], points, beyond_m, edge_m,
+                                           inner_share)[0]
         return through
+
+
+def seen_through(views: Sequence[tuple[tuple[float, float, float], SeenClear]],
+                 points: np.ndarray, beyond_m: float, edge_m: float,
+                 inner_share: float = 1.0) -> np.ndarray:
+    """(V, N): `SeenClear.through` of each (pose, sweep) of `views` for the same points, in
+    one pass over the sweeps' sectors stacked (a scan looks back at 3 s of sweeps: one
+    numpy pass instead of one per sweep). Sweeps with fewer sectors are padded with sectors
+    that lie nowhere and see nothing."""
+    sectors = max(len(view.bearings_rad) for _, view in views)
+    bearings = np.full((len(views), sectors), np.nan)
+    distances = np.full((len(views), sectors), -np.inf)
+    for k, (_, view) in enumerate(views):
+        bearings[k, :len(view.bearings_rad)] = view.bearings_rad
+        distances[k, :len(view.distances_m)] = view.distances_m
+    poses = np.array([pose for pose, _ in views], dtype=float)
+    half_width = inner_share * np.array([view.sector_width_rad for _, view in views]) / 2
+    reach = np.array([view.max_range_m for _, view in views]) - edge_m
+    offset = points[None, :, :] - poses[:, None, :2]
+    distance = np.hypot(offset[..., 0], offset[..., 1])
+    bearing = np.arctan2(offset[..., 1], offset[..., 0]) - poses[:, 2:]
+    # Which sector each point lies in (angle differences wrapped to [-pi, pi)), if any.
+    apart = np.abs(np.remainder(bearing[:, :, None] - bearings[:, None, :] + math.pi, math.tau)
+                   - math.pi)
+    inside = apart <= half_width[:, None, None]
+    seen = distances[:, None, :] > distance[:, :, None] + beyond_m
+    through: np.ndarray = np.any(inside & seen, axis=2) & (distance < reach[:, None])
+    return through
 
 
 @dataclass(slots=True)
@@ -211,8 +232,7 @@ class RangeTracker:
         for number in [n for n, t in self.tracks.items() if time_s - t.updated_s > p.stale_s]:
             del self.tracks[number]
         if view is not None:
-            for known in self.tracks.values():
-                self._look_through(known, pose, view, time_s)
+            self._look_through(pose, view, time_s)
         labels = [0] * len(points)
         if len(points) == 0:
             self._remember(time_s, pose, view)
@@ -232,10 +252,11 @@ class RangeTracker:
             if ti not in taken_tracks and ci not in owner:
                 taken_tracks.add(ti)
                 owner[ci] = tracks[ti]
+        places = [points[g][_steep(points[g], pose, math.radians(p.steep_deg))] for g in groups]
+        seen_before = self._seen_before(places) if view is not None else []
         turned = []
         for ci, group in enumerate(groups):
             spread = float(np.hypot(*(points[group] - centroids[ci]).T).max())
-            places = points[group][_steep(points[group], pose, math.radians(p.steep_deg))]
             track = owner.get(ci)
             if track is None:
                 track = self._start(centroids[ci], spread, time_s)
@@ -243,9 +264,9 @@ class RangeTracker:
                 state, cov = predictions[tracks.index(track)]
                 self._correct(track, state, cov, centroids[ci], spread, time_s)
             if view is not None:
-                track.seen_through += self._seen_before(places)
-                if len(places):
-                    track.hit.append((time_s, places))
+                track.seen_through += seen_before[ci]
+                if len(places[ci]):
+                    track.hit.append((time_s, places[ci]))
             if not track.moving and self._moves(track):
                 track.moving = True
                 turned.append(track.number)
@@ -266,30 +287,42 @@ class RangeTracker:
         if view is not None:
             self._views.append((time_s, pose, view))
 
-    def _seen_before(self, places: np.ndarray) -> int:
-        """How many of a cluster's places an earlier sweep saw through: the object came there
-        (a box walking into a part of the room seen empty)."""
-        if len(places) == 0 or not self._views:
-            return 0
+    def _seen_before(self, places: list[np.ndarray]) -> list[int]:
+        """How many of each cluster's places an earlier sweep saw through: the object came
+        there (a box walking into a part of the room seen empty)."""
+        counts = [0] * len(places)
+        if not self._views or not any(len(mine) for mine in places):
+            return counts
         p = self.params
-        through = np.zeros(len(places), dtype=bool)
-        for _, pose, view in self._views:
-            through |= view.through(pose, places, p.through_m, p.range_edge_m)
-        return int(through.sum())
+        views = [(pose, view) for _, pose, view in self._views]
+        through: np.ndarray = np.any(seen_through(views, np.concatenate(places), p.through_m,
+                                                  p.range_edge_m), axis=0)
+        start = 0
+        for k, mine in enumerate(places):
+            counts[k] = int(through[start:start + len(mine)].sum())
+            start += len(mine)
+        return counts
 
-    def _look_through(self, track: RangeTrack, pose: tuple[float, float, float],
-                      view: SeenClear, time_s: float) -> None:
-        """Count (and forget) the places `track` was hit at lately that `view` sees through."""
+    def _look_through(self, pose: tuple[float, float, float], view: SeenClear,
+                      time_s: float) -> None:
+        """Count (and forget) the places each track was hit at lately that `view` sees
+        through (every track's places in one pass)."""
         p = self.params
-        kept = []
-        for t_s, places in track.hit:
-            if time_s - t_s > p.recall_s:
-                continue
-            through = view.through(pose, places, p.through_m, p.range_edge_m)
-            track.seen_through += int(through.sum())
-            if not through.all():
-                kept.append((t_s, places[~through]))
-        track.hit = kept
+        recent = [(track, t_s, places) for track in self.tracks.values()
+                  for t_s, places in track.hit if time_s - t_s <= p.recall_s]
+        for track in self.tracks.values():
+            track.hit = []
+        if not recent:
+            return
+        through = seen_through([(pose, view)], np.concatenate([places for *_, places in recent]),
+                               p.through_m, p.range_edge_m)[0]
+        start = 0
+        for track, t_s, places in recent:
+            mine = through[start:start + len(places)]
+            start += len(places)
+            track.seen_through += int(mine.sum())
+            if not mine.all():
+                track.hit.append((t_s, places[~mine]))
 
     def _start(self, centre: np.ndarray, spread_m: float, time_s: float) -> RangeTrack:
         p = self.params

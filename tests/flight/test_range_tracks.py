@@ -12,7 +12,7 @@ import pytest
 
 from groundstation.flight.moving import MovingObstacle
 from groundstation.flight.obstacle_map import Box, ObstacleMap
-from groundstation.flight.range_tracks import SeenClear, clusters
+from groundstation.flight.range_tracks import SeenClear, clusters, seen_through
 from groundstation.scenario import MovingObstacle as WalkingBox
 from groundstation.types import Pose, RangeReading
 from sim_bridge.config import RangeNoiseParams, RangeSensorParams
@@ -262,3 +262,25 @@ def test_a_static_box_flown_past_keeps_its_faces(lateral_m: float) -> None:
     for b in boxes:  # every box is on the true one (to the range noise)
         assert b.x_m >= 1.4 and b.x_m + b.width_m <= 2.0
         assert b.y_m >= 0.9 and b.y_m + b.depth_m <= 1.5
+
+
+def test_sweeps_judged_together_answer_as_each_alone() -> None:
+    # A front sweep of 3 sectors and an all-round one of 8 (padded when stacked), from two
+    # poses; points behind, ahead, beyond a hit and across the +-pi seam of the bearings.
+    front = SeenClear(np.radians([-30.0, 0.0, 30.0]), np.array([math.inf, 0.6, 2.0]),
+                      math.radians(30.0), 3.0)
+    bearings = np.radians(np.arange(8) * 45.0 - 180.0)  # the first sector centred on -pi
+    around = SeenClear(bearings, np.where(np.arange(8) == 0, 1.0, math.inf),
+                       math.radians(45.0), 3.0)
+    views = [((0.0, 0.0, 0.0), front), ((2.0, 0.0, math.pi / 2), around)]
+    points = np.array([[1.0, 0.0], [0.4, 0.0], [-1.0, 0.0], [1.0, 0.5], [2.05, -0.5],
+                       [1.95, -0.5], [2.0, -2.0], [2.0, 2.9], [2.8, 0.0]])
+    together = seen_through(views, points, 0.15, 0.1)
+    for k, (pose, view) in enumerate(views):
+        np.testing.assert_array_equal(together[k], view.through(pose, points, 0.15, 0.1))
+    # Ahead of the front's 0.6 m hit: not seen; short of it: seen; behind: out of view.
+    assert together[0].tolist()[:4] == [False, True, False, True]
+    # From (2, 0) facing +y, -pi is along -y: its sector saw something at 1 m, so the
+    # points 0.5 m that way, on either side of the seam, are seen through and the one 2 m
+    # that way is not; so is a point where nothing was seen, but not one at the range's end.
+    assert together[1].tolist()[4:] == [True, True, False, False, True]
