@@ -178,20 +178,29 @@ def measure(tree: Path, tick: Tick | None) -> dict[str, Any]:
 
     from groundstation.runtime.setup import load_setup
 
-    # As `groundstation fly` runs: OpenCV's own threads only compete with the tick and, in
-    # lockstep, cost CPU on the camera's render.
-    cv2.setNumThreads(1)
     setup = load_setup(SCENARIO)
     if tick is not None:
         setup = dataclasses.replace(setup, runtime=dataclasses.replace(setup.runtime, tick=tick))
     kept: list[tuple[Any, Any]] = []
     with tempfile.TemporaryDirectory() as temp:
         folder = Path(temp)
+        cv2.setNumThreads(opencv_threads(fast=False))
         real = realtime(setup, tree, folder)
+        cv2.setNumThreads(opencv_threads(fast=True))
         tiles = lockstep(setup, folder, tiles=True, kept=kept)
         truth = lockstep(setup, folder, tiles=False)
+    cv2.setNumThreads(1)  # the detector alone, on one thread as in a real-time worker
     return {"realtime": real, "lockstep": tiles, "lockstep_truth": truth,
             "detector_ms": detector_alone_ms(setup, kept)}
+
+
+def opencv_threads(*, fast: bool) -> int:
+    """OpenCV's threads as the tree's `groundstation fly` (or `fly --fast`) sets them; one in
+    a tree from before `fly.opencv_threads`."""
+    from groundstation.commands import fly
+
+    chosen: Any = getattr(fly, "opencv_threads", None)
+    return int(chosen(fast=fast)) if chosen is not None else 1
 
 
 def run_side(tree: Path, tick: Tick | None = None) -> dict[str, Any]:

@@ -27,7 +27,7 @@ import itertools
 import math
 from pathlib import Path
 from types import TracebackType
-from typing import Self
+from typing import TYPE_CHECKING, Self
 
 from groundstation.link.loopback import (
     LinkRequest,
@@ -39,7 +39,6 @@ from groundstation.link.loopback import (
 from groundstation.link.tlog import TlogWriter
 from groundstation.scenario import Scenario
 from groundstation.types import CameraFrame, Command, FlightState, RangeReading, Telemetry
-from sim_bridge.camera_server import MjpegServer
 from sim_bridge.clock import LockstepClock, RealTimeClock
 from sim_bridge.config import SimConfig
 from sim_bridge.drone import CommandVerdict, SimDrone, VehiclePhase
@@ -49,6 +48,9 @@ from sim_bridge.protocols import VideoStream
 from sim_bridge.range_sensor import RangeScan
 from sim_bridge.runner import TIME_EPS_S, Runner
 from sim_bridge.sensors import AttitudeMeasurement, FlowMeasurement
+
+if TYPE_CHECKING:  # aiohttp's server: imported by the real-time emulator only
+    from sim_bridge.camera_server import MjpegServer
 
 SETTLE_YIELDS = 16  # at most this many event-loop rounds let woken tasks run before time moves on
 WATCHER_DRAIN_FRAMES, WATCHER_DRAIN_PERIOD_S = 10, 0.02
@@ -330,6 +332,8 @@ class RealtimeEmulator:
         video: VideoStream | None = None
         try:
             if sim.camera is not None:
+                from sim_bridge.camera_server import MjpegServer
+
                 self.camera = MjpegServer(sim)
                 await self.camera.start(self.host, 0)
                 self.runner.add(self.camera)

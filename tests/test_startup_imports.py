@@ -29,12 +29,13 @@ run(target, run_name="__main__")
 """
 
 
-def _imported(kind: str, target: str, *argv: str) -> set[str]:
+def _imported(kind: str, target: str, *argv: str, says: str = "usage: groundstation",
+              ) -> set[str]:
     done = subprocess.run([sys.executable, "-c", PROBE, kind, target, *argv],
-                          capture_output=True, text=True, timeout=60, check=False)
+                          capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
-    assert "usage: groundstation" in done.stdout
-    return set(done.stderr.split())
+    assert says in done.stdout
+    return set(done.stderr.splitlines()[-1].split())  # after a flight's status lines
 
 
 @pytest.mark.parametrize(("kind", "target"), [("path", str(CONSOLE_SCRIPT)),
@@ -52,3 +53,12 @@ def test_fly_help_imports_neither_plots_nor_bus_nor_emulator() -> None:
     imported = _imported("module", "groundstation", "fly", "--help")
     assert imported.isdisjoint({"control", "matplotlib", "zenoh", "sim_bridge"}), (
         sorted(imported & set(HEAVY)))
+
+
+def test_a_lockstep_flight_imports_no_http_library(tmp_path: Path) -> None:
+    # aiohttp is the real-time camera's (the MJPEG reader and server): about 0.3 s of a
+    # `fly --fast` start-up that a lockstep flight, with no sockets, does not need.
+    imported = _imported("module", "groundstation", "fly", "--fast", "--no-zenoh",
+                         "--out", str(tmp_path), says="outcome: reached")
+    assert "sim_bridge" in imported
+    assert imported.isdisjoint({"aiohttp", "zenoh"}), sorted(imported & {"aiohttp", "zenoh"})

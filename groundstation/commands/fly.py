@@ -143,6 +143,14 @@ def link_uri(link: str | None, *, fast: bool, seed: int | None) -> str:
     return uri
 
 
+def opencv_threads(*, fast: bool) -> int:
+    """OpenCV's threads for a flight (`cv2.setNumThreads`). Real time: one, since frames are
+    read one at a time in one worker and OpenCV's own threads would only compete with the
+    tick. Lockstep: nothing runs beside an OpenCV call (the emulator's render and the tiles'
+    detection wait for each other and for the tick), so every core (-1, OpenCV's default)."""
+    return -1 if fast else 1
+
+
 def run(args: argparse.Namespace) -> int:
     uri = link_uri(args.link, fast=args.fast, seed=args.seed)
     setup = load_setup(scenario_path(args.scenario), args.config)
@@ -152,9 +160,7 @@ def run(args: argparse.Namespace) -> int:
         setup = vehicle_setup(setup, args.vehicle)
     import cv2  # here, not at the top: `fly --help` stays light
 
-    # One frame at a time in one worker: OpenCV's own threads would only compete with the
-    # tick (and, in lockstep, with the emulator's rendering).
-    cv2.setNumThreads(1)
+    cv2.setNumThreads(opencv_threads(fast=args.fast))
     if args.view and args.no_zenoh:
         raise InputError("--view draws what the zenoh bus carries: drop --no-zenoh")
     bus = None if args.no_zenoh else _bus_params(setup, args.zenoh_listen, args.zenoh_connect)

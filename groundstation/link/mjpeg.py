@@ -29,8 +29,8 @@ import numpy as np
 from aiohttp.http_exceptions import HttpProcessingError
 from numpy.typing import NDArray
 
-from groundstation.config import require
 from groundstation.errors import InputError
+from groundstation.link.mjpeg_params import MjpegParams
 from groundstation.link.stamp_clock import StampClock
 from groundstation.types import CameraFrame
 
@@ -39,21 +39,6 @@ log = logging.getLogger(__name__)
 _JPEG_START = b"\xff\xd8"
 _JPEG_END = b"\xff\xd9"
 MJPEG_TYPE = "multipart/x-mixed-replace"
-
-
-@dataclass(frozen=True, slots=True)
-class MjpegParams:
-    connect_timeout_s: float = 3.0
-    read_timeout_s: float = 2.0  # no data for this long: the stream is dead, reconnect
-    reconnect_delay_s: float = 0.5
-    max_part_bytes: int = 4 * 1024 * 1024
-    max_timestamp_age_s: float = 5.0  # an X-Timestamp older than this (clock skew) is refused
-
-    def __post_init__(self) -> None:
-        for key in ("connect_timeout_s", "read_timeout_s", "reconnect_delay_s",
-                    "max_timestamp_age_s"):
-            require(getattr(self, key) > 0, key, "must be positive")
-        require(self.max_part_bytes > 0, "max_part_bytes", "must be positive")
 
 
 @dataclass(slots=True)

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from groundstation.errors import InputError
-from groundstation.link.mjpeg import MjpegParams, MjpegReader
+from groundstation.link.mjpeg import MjpegReader
+from groundstation.link.mjpeg_params import MjpegParams
 from groundstation.link.stamp_clock import StampClock
 from groundstation.types import CameraFrame
 from tests.link.mjpeg_server import MjpegServer, jpeg, sample_image

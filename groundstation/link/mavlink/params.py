@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from groundstation.config import build, require
 from groundstation.errors import InputError
 from groundstation.link.mavlink.setpoints import VisionSigmas
-from groundstation.link.mjpeg import MjpegParams
+from groundstation.link.mjpeg_params import MjpegParams
 from groundstation.link.uri import query_fields, query_pairs, typed_query
 
 SCHEME = "mavlink+udp"
