@@ -133,11 +133,12 @@ class DiscretePlant:
         self._gamma0 = gamma0
         self._gamma1 = phi_rest @ int_tau
         self._x = np.zeros(a.shape[0])
-        # One state and a delay (the velocity axes): `step` does the arrays' operations on
-        # floats, in their order, several times faster (the emulator steps at 200 Hz).
-        self._floats = ((float(self._phi[0, 0]), float(self._gamma1[0]),
-                         float(self._gamma0[0]), float(self._c[0]))
-                        if a.shape[0] == 1 and self._d > 0 else None)
+        # One state (the velocity axes) or two (the integrating ones) and a delay: `step`
+        # does the arrays' operations on floats, in their order, 5-10 times faster (the
+        # emulator steps four axes at 200 Hz).
+        self._floats = ((tuple(self._phi.ravel().tolist()), tuple(self._gamma1.tolist()),
+                         tuple(self._gamma0.tolist()), tuple(self._c.tolist()))
+                        if a.shape[0] <= 2 and self._d > 0 else None)
         # After step k appends u[k]: _inputs[0] is u[k-d] and _inputs[1] is u[k-d+1].
         self._inputs: deque[float] = deque([0.0] * (self._d + 1), maxlen=self._d + 1)
 
@@ -193,10 +194,17 @@ class DiscretePlant:
         if self._floats is not None:
             phi, gamma1, gamma0, c = self._floats
             self._inputs.append(u)
+            u_old, u_new = self._inputs[0], self._inputs[1]
             # 0.0 + ...: a matrix product's sum starts at +0.0 (so -0.0 becomes 0.0).
-            x = 0.0 + phi * float(self._x[0]) + gamma1 * self._inputs[0] + gamma0 * self._inputs[1]
-            self._x[0] = x
-            return 0.0 + c * x
+            if len(c) == 1:
+                x = 0.0 + phi[0] * float(self._x[0]) + gamma1[0] * u_old + gamma0[0] * u_new
+                self._x[0] = x
+                return 0.0 + c[0] * x
+            x0, x1 = float(self._x[0]), float(self._x[1])
+            y0 = (0.0 + phi[0] * x0 + phi[1] * x1) + gamma1[0] * u_old + gamma0[0] * u_new
+            y1 = (0.0 + phi[2] * x0 + phi[3] * x1) + gamma1[1] * u_old + gamma0[1] * u_new
+            self._x[0], self._x[1] = y0, y1
+            return 0.0 + c[0] * y0 + c[1] * y1
         if self._d == 0:
             self._x = self._phi @ self._x + (self._gamma0 + self._gamma1) * u
         else:
