@@ -113,6 +113,9 @@ def _zoh_integrals(a: np.ndarray, b: np.ndarray, t_s: float) -> tuple[np.ndarray
     return e[:n, :n], e[:n, n]
 
 
+_Floats = tuple[float, ...]
+
+
 class DiscretePlant:
     """Exact ZOH model of one axis at period `dt_s`, stepped one input sample at a time."""
 
@@ -136,9 +139,10 @@ class DiscretePlant:
         # One state (the velocity axes) or two (the integrating ones) and a delay: `step`
         # does the arrays' operations on floats, in their order, 5-10 times faster (the
         # emulator steps four axes at 200 Hz).
-        self._floats = ((tuple(self._phi.ravel().tolist()), tuple(self._gamma1.tolist()),
-                         tuple(self._gamma0.tolist()), tuple(self._c.tolist()))
-                        if a.shape[0] <= 2 and self._d > 0 else None)
+        self._floats: tuple[_Floats, _Floats, _Floats, _Floats] | None = (
+            (tuple(self._phi.ravel().tolist()), tuple(self._gamma1.tolist()),
+             tuple(self._gamma0.tolist()), tuple(self._c.tolist()))
+            if a.shape[0] <= 2 and self._d > 0 else None)
         # After step k appends u[k]: _inputs[0] is u[k-d] and _inputs[1] is u[k-d+1].
         self._inputs: deque[float] = deque([0.0] * (self._d + 1), maxlen=self._d + 1)
 
